@@ -5,7 +5,8 @@ grid; cached on disk afterwards), objective evaluations per CPU-second at the st
 random points of the search box (what CRS's initial population costs), and for the full CRS2 run the
 evaluations to success, the evaluations per CPU-second over the whole candidate ("ev/s run": initial
 design, search and arm check) and inside the CRS2 search alone ("ev/s CRS": NLopt, the Python callback and
-the objective), and the seconds per candidate.
+the objective), the share of evaluations cut short ("cut %": stopped once their cost reached the CRS2
+population's worst, which CRS2 discards; see pg_traj.optimize._Tracker), and the seconds per candidate.
 Figures are per core (one process, one thread). A segment-query comparison of the numba BVH against
 trimesh's embree caster (``intersects_location`` with multiple hits) ends the report.
 
@@ -100,7 +101,7 @@ def main() -> None:
     params = dataclasses.replace(Params().traj, max_time=args.max_time, population=args.population)
     header = (
         f"{'object':<10} {'cand':>4} {'world s':>7} {'ev/s x=0':>9} {'ev/s rand':>9} {'success':>7} "
-        f"{'evals':>7} {'ev/s run':>8} {'ev/s CRS':>8} {'s/cand':>7}  terms / error"
+        f"{'evals':>7} {'cut %':>5} {'ev/s run':>8} {'ev/s CRS':>8} {'s/cand':>7}  terms / error"
     )
     print(
         f"# pg_traj co-optimization, population {params.population}, max_evals {params.max_evals}, "
@@ -128,11 +129,13 @@ def main() -> None:
             cpu = time.process_time() - cpu
             run_rate = result.evaluations / max(cpu, 1e-9)
             crs_rate = result.evaluations / max(result.search_cpu_s, 1e-9)
+            cut = 100 * result.cut_short / max(result.evaluations, 1)
             terms = " ".join(f"{k}={v:.3g}" for k, v in result.terms.items())
             note = terms if result.success else f"{result.error} [{terms}]"
             print(
                 f"{name:<10} {i:>4} {world_s:>7.1f} {at_zero:>9.0f} {at_random:>9.0f} {result.success!s:>7} "
-                f"{result.evaluations:>7} {run_rate:>8.0f} {crs_rate:>8.0f} {result.elapsed_s:>7.1f}  {note}",
+                f"{result.evaluations:>7} {cut:>5.1f} {run_rate:>8.0f} {crs_rate:>8.0f} "
+                f"{result.elapsed_s:>7.1f}  {note}",
                 flush=True,
             )
             world_s = 0.0

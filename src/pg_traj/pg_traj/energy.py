@@ -33,6 +33,11 @@ cannot show to miss the object are evaluated; the others have collision exactly 
 one the full evaluation gives (``cull=False``; a test compares both). Forward kinematics in the kernel
 uses the same fixed joint placements as :meth:`pg_core.robot.UR5.fk_batch` (taken from the robot's
 Pinocchio model); a test keeps them equal.
+
+An evaluation may be given a ``cutoff``: CRS2 discards any trial whose cost is not below its population's
+worst, so the optimizer passes that worst (:class:`pg_traj.optimize._Tracker`) and the kernel returns as
+soon as the terms found so far (each only grows) add up to it. The cheap terms (L, E_r) come first, then
+the collision terms in the order that tends to reach the cutoff soonest.
 """
 
 from __future__ import annotations
@@ -327,14 +332,20 @@ def _mark_patch(obj_j, s, ia, ib, grid, origin, step, box_lo, box_hi, mark_u, n_
 
 @nb.njit(cache=True)
 def energy_terms(
-    x, skel0, keys0, chain_p, chain_a, chain_t, t_obj_base, floor_z, h, hs, d_sub, d_lin, world, cull=True
-):
-    """(E_g, E_t, E_r, L) for decision vector ``x``; see the module docstring for every argument's frame.
+    x, skel0, keys0, chain_p, chain_a, chain_t, t_obj_base, floor_z, h, hs, d_sub, d_lin, world, cull=True,
+    lambda1=1.0, lambda2=1.0, cutoff=np.inf,
+):  # fmt: skip
+    """(E_g, E_t, E_r, L, cost, complete) for decision vector ``x``; see the module docstring for every argument's
+    frame.
 
     ``skel0`` (3, m, 3) flange frame, ``keys0`` (n, 6) rad, ``t_obj_base`` (4, 4) maps base-frame points
     into the object frame of ``world`` (:attr:`CollisionWorld.kernel_args`); ``floor_z``, ``h``, ``hs``,
     ``d_sub``, ``d_lin`` in metres. ``cull``: skip the finger polylines and traced paths that
     :func:`_mark_patch` shows to miss the object (their collision is exactly 0, so the value is the same).
+
+    ``cost`` = lambda1·E_r + lambda2·L + E_t + E_g. ``cutoff``: the evaluation stops as soon as the cost of
+    the terms found so far (each a lower bound of its final value) reaches it; ``complete`` is then False,
+    the terms are those lower bounds and ``cost`` ≥ ``cutoff``. With the default (inf) every term is exact.
     """
     nf, m = skel0.shape[0], skel0.shape[1]
     n = keys0.shape[0]
@@ -389,39 +400,62 @@ def energy_terms(
         most = max(most, piece_steps[s] + 1)
 
     samples, seg_first, seg_n = _finger_samples(skel, d_sub)
-    mark_v = np.full(samples.shape[0], not cull)
-    mark_u = np.empty((nf, most), np.bool_)
 
-    # E_g and E_r over the time samples. Within a piece the joints move on straight lines to within d_lin
-    # (that is how the pieces were cut), so the samples interpolate the pieces' end positions instead of
-    # running the kinematics again.
-    e_g = 0.0
+    # E_r: within a piece every depth is linear in u, so its largest value over the time samples is at a
+    # piece's end, i.e. at one of the poses. The cheap terms come first: they may end the evaluation.
     e_r = 0.0
-    for s in range(n_lin - 1):
-        steps = piece_steps[s]
-        last = steps + 1 if s == n_lin - 2 else steps  # the final pose once, at the end
-        mark_u[:, :last] = not cull
-        if cull:
+    for s in range(n_lin):
+        e_r = max(e_r, h - (ts[s, 2, 3] - floor_z))
+        for i in range(nj):
+            e_r = max(e_r, hs - (base_j[s, i, 2] - floor_z))
+    fixed = lambda1 * e_r + lambda2 * reg
+    if fixed >= cutoff:
+        return 0.0, 0.0, e_r, reg, fixed, False
+
+    # Which finger segments (per piece and time sample) and traced segments may collide: all of them
+    # without culling.
+    n_pieces = n_lin - 1
+    mark_u = np.full((n_pieces, nf, most), not cull)
+    mark_v = np.full(samples.shape[0], not cull)
+    if cull:
+        for s in range(n_pieces):
+            steps = piece_steps[s]
+            last = steps + 1 if s == n_lin - 2 else steps  # the final pose once, at the end
             for f in range(nf):
                 for jj in range(m - 1):
                     _mark_patch(
                         obj_j, s, f * m + jj, f * m + jj + 1, grid, origin, step, box_lo, box_hi,
-                        mark_u[f], last, steps, mark_v, seg_first[f, jj], seg_n[f, jj], 0 if f + jj == 0 else -1,
+                        mark_u[s, f], last, steps, mark_v, seg_first[f, jj], seg_n[f, jj], 0 if f + jj == 0 else -1,
                     )  # fmt: skip
+
+    # E_t over the paths traced by finger samples through the linear pieces. Towards a cutoff the likely
+    # larger values go first: E_t before E_g (most often the larger term on the evaluation set), the
+    # samples from the finger tips back (a tip ends on the object), the pieces from the grasp back.
+    path = np.empty((n_lin, 3))
+    e_t = 0.0
+    for i in range(samples.shape[0] - 1, -1, -1):
+        if not mark_v[i]:
+            continue  # the path misses the object in every piece: its collision is 0
+        for s in range(n_lin):
+            _apply(t_lin[s], samples[i], path[s])
+        inside, wrap = polyline_collision(world, path, n_lin, hit_t, hit_tri, hit_enter, stack)
+        if inside + wrap > e_t:
+            e_t = inside + wrap
+            if fixed + e_t >= cutoff:
+                return 0.0, e_t, e_r, reg, fixed + e_t, False
+
+    # E_g over the time samples. Within a piece the joints move on straight lines to within d_lin (that is
+    # how the pieces were cut), so the samples interpolate the pieces' end positions instead of running
+    # the kinematics again.
+    e_g = 0.0
+    for s in range(n_pieces - 1, -1, -1):
+        steps = piece_steps[s]
+        last = steps + 1 if s == n_lin - 2 else steps
         for j in range(last):
             u = j / steps
-            ffo_z = ts[s, 2, 3] + u * (ts[s + 1, 2, 3] - ts[s, 2, 3])
-            depth = h - (ffo_z - floor_z)
-            if depth > e_r:
-                e_r = depth
-            for i in range(nj):
-                z = base_j[s, i, 2] + u * (base_j[s + 1, i, 2] - base_j[s, i, 2])
-                depth = hs - (z - floor_z)
-                if depth > e_r:
-                    e_r = depth
             total = 0.0
             for f in range(nf):
-                if not mark_u[f, j]:
+                if not mark_u[s, f, j]:
                     continue  # this finger misses the object at this sample: its collision is 0
                 for jj in range(m):
                     i = f * m + jj
@@ -431,19 +465,9 @@ def energy_terms(
                 total += inside + wrap
             if total > e_g:
                 e_g = total
-
-    # E_t over the paths traced by finger samples through the linear pieces.
-    path = np.empty((n_lin, 3))
-    e_t = 0.0
-    for i in range(samples.shape[0]):
-        if not mark_v[i]:
-            continue  # the path misses the object in every piece: its collision is 0
-        for s in range(n_lin):
-            _apply(t_lin[s], samples[i], path[s])
-        inside, wrap = polyline_collision(world, path, n_lin, hit_t, hit_tri, hit_enter, stack)
-        if inside + wrap > e_t:
-            e_t = inside + wrap
-    return e_g, e_t, e_r, reg
+                if fixed + e_t + e_g >= cutoff:
+                    return e_g, e_t, e_r, reg, fixed + e_t + e_g, False
+    return e_g, e_t, e_r, reg, fixed + e_t + e_g, True
 
 
 @dataclass
@@ -494,10 +518,13 @@ class Objective:
     def dimension(self) -> int:
         return self.n_finger + self.n_traj
 
-    def terms(self, x: np.ndarray) -> dict[str, float]:
-        """E_g, E_t (m), E_r (m), L (rad²) and the weighted total ``cost``."""
+    def terms(self, x: np.ndarray, cutoff: float = math.inf) -> dict[str, float]:
+        """E_g, E_t (m), E_r (m), L (rad²), the weighted total ``cost`` and ``complete``.
+
+        ``cutoff``: stop as soon as the cost is known to be at least this (see :func:`energy_terms`); the
+        terms are then lower bounds, ``cost`` ≥ ``cutoff`` and ``complete`` is False."""
         p = self.params
-        e_g, e_t, e_r, reg = energy_terms(
+        e_g, e_t, e_r, reg, cost, complete = energy_terms(
             np.asarray(x, dtype=float),
             self.start.skeleton,
             self.start.keyframes,
@@ -510,9 +537,11 @@ class Objective:
             p.d_lin,
             self.args,
             self.cull,
+            p.lambda1,
+            p.lambda2,
+            float(cutoff),
         )
-        cost = e_g + e_t + p.lambda1 * e_r + p.lambda2 * reg
-        return {"E_g": e_g, "E_t": e_t, "E_r": e_r, "L": reg, "cost": cost}
+        return {"E_g": e_g, "E_t": e_t, "E_r": e_r, "L": reg, "cost": cost, "complete": complete}
 
     def __call__(self, x: np.ndarray) -> float:
         return self.terms(x)["cost"]

@@ -16,6 +16,7 @@ floor is not a success.
 
 from __future__ import annotations
 
+import heapq
 import math
 import time
 from collections.abc import Callable
@@ -68,13 +69,32 @@ class TrajResult:
     canceled: bool = False
     history: list = field(default_factory=list)
     search_cpu_s: float = math.nan  # CPU seconds of this process inside the CRS2 search (NLopt + evaluations)
+    cut_short: int = 0  # evaluations stopped once their cost reached the population's worst (see _Tracker)
 
 
 class _Tracker:
-    """Objective wrapper: keeps the best point, the history, calls progress and stops NLopt early."""
+    """Objective wrapper: keeps the best point, the history, calls progress and stops NLopt early.
 
-    def __init__(self, objective: Objective, progress: ProgressFn | None, should_stop: StopFn | None, start: float):
+    It also mirrors CRS2's population costs (NLopt's crs.c: the first ``population`` evaluations form it;
+    afterwards a trial is kept, replacing the worst member, only when its cost is below the worst's) and
+    passes the worst as the objective's ``cutoff``: a trial that cannot beat it is discarded by CRS2
+    whatever its exact cost, so its evaluation stops once its cost is known to be at least that
+    (:func:`pg_traj.energy.energy_terms`). CRS2 then takes exactly the decisions, hence visits exactly
+    the points, of a run with full evaluations (a test compares both).
+    """
+
+    def __init__(
+        self,
+        objective: Objective,
+        progress: ProgressFn | None,
+        should_stop: StopFn | None,
+        start: float,
+        population: int = 0,
+    ):
         self.objective = objective
+        self.population = population
+        self._members: list[float] = []  # the population's costs, negated (a max-heap)
+        self.cut_short = 0  # evaluations stopped at the cutoff
         self.progress = progress
         self.should_stop = should_stop
         self.start = start
@@ -102,15 +122,23 @@ class _Tracker:
     def __call__(self, x: np.ndarray, grad: np.ndarray) -> float:
         if self.stopped:
             return self.best_cost
-        terms = self.objective.terms(x)
+        full = 0 < self.population <= len(self._members)
+        cutoff = -self._members[0] if full else math.inf
+        terms = self.objective.terms(x, cutoff)
         self.evals += 1
         cost = terms["cost"]
-        if cost < self.best_cost:
+        if full and cost < cutoff:
+            heapq.heapreplace(self._members, -cost)
+        elif len(self._members) < self.population:
+            heapq.heappush(self._members, -cost)
+        # A cut-short evaluation's cost is at least the worst member's: CRS2 discards it.
+        self.cut_short += not terms["complete"]
+        if terms["complete"] and cost < self.best_cost:
             self.best_cost, self.best_x, self.best_terms = cost, x.copy(), terms
             self.history.append((self.evals, cost))
         elif self.evals % HISTORY_PERIOD == 0:
             self.history.append((self.evals, self.best_cost))
-        if terms["E_g"] == 0.0 and terms["E_t"] == 0.0 and terms["E_r"] == 0.0:
+        if terms["complete"] and terms["E_g"] == 0.0 and terms["E_t"] == 0.0 and terms["E_r"] == 0.0:
             self.solved = True
             self.best_cost, self.best_x, self.best_terms = cost, x.copy(), terms
             self._stop()
@@ -128,11 +156,15 @@ class _Tracker:
 
 
 def run_crs(
-    objective: Objective, params: TrajParams, progress: ProgressFn | None = None, should_stop: StopFn | None = None
+    objective: Objective,
+    params: TrajParams,
+    progress: ProgressFn | None = None,
+    should_stop: StopFn | None = None,
+    x0: np.ndarray | None = None,
 ) -> _Tracker:
-    """Minimise ``objective`` from x = 0 with CRS2-LM; returns the tracker with the best point."""
+    """Minimise ``objective`` from ``x0`` (default 0) with CRS2-LM; returns the tracker with the best point."""
     start = time.monotonic()
-    tracker = _Tracker(objective, progress, should_stop, start)
+    tracker = _Tracker(objective, progress, should_stop, start, int(params.population))
     opt = nlopt.opt(nlopt.GN_CRS2_LM, objective.dimension)
     nlopt.srand(int(params.seed))
     opt.set_lower_bounds(objective.lower)
@@ -144,7 +176,7 @@ def run_crs(
         opt.set_maxtime(float(params.max_time))
     opt.set_min_objective(tracker)
     tracker.opt = opt
-    x0 = np.zeros(objective.dimension)
+    x0 = np.zeros(objective.dimension) if x0 is None else np.asarray(x0, dtype=float)
     objective(x0)  # the first call compiles the kernels (tens of seconds without a cache): not on NLopt's clock
     cpu = time.process_time()
     try:
@@ -199,6 +231,7 @@ def optimize_candidate(
         canceled=tracker.canceled,
         history=tracker.history,
         search_cpu_s=tracker.search_cpu_s,
+        cut_short=tracker.cut_short,
     )
     if tracker.canceled:
         result.error, result.error_code = "canceled", int(ErrorCode.CANCELED)

@@ -136,3 +136,28 @@ def test_culling_keeps_every_term(front_case, case_name):
             assert (a[k] == 0.0) == (b[k] == 0.0), (k, x)
         colliding += b["E_g"] > 0.0 or b["E_t"] > 0.0
     assert colliding >= 10  # the comparison covers colliding designs, not only free ones
+
+
+def test_cutoff_stops_at_a_lower_bound_of_the_cost(front_case):
+    """Below the cost the cutoff changes nothing; at or above it the evaluation may stop early, but only
+    with a cost of at least the cutoff and terms that do not exceed the full ones."""
+    scene, world, design, _ = front_case
+    obj = Objective(world, scene.T_base_object, design, PARAMS, scene.floor_z)
+    rng = np.random.default_rng(5)
+    xs = rng.uniform(2 * obj.lower, 2 * obj.upper, (60, obj.dimension))
+    cut = 0
+    for x in xs:
+        full = obj.terms(x)
+        assert full["complete"]
+        if full["cost"] == 0.0:
+            continue
+        same = obj.terms(x, cutoff=full["cost"] * 1.000001)
+        assert same["complete"] and same["cost"] == full["cost"]
+        for fraction in (0.05, 0.5, 1.0):
+            early = obj.terms(x, cutoff=fraction * full["cost"])
+            assert early["cost"] >= fraction * full["cost"]
+            assert early["cost"] <= full["cost"] + 1e-12
+            for k in ("E_g", "E_t", "E_r", "L"):
+                assert early[k] <= full[k] + 1e-12
+            cut += not early["complete"]
+    assert cut >= 30  # the early stop does happen

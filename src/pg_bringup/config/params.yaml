@@ -41,6 +41,8 @@
       max_evals: 300000  # 1 [1, 100000000]: evaluation budget per candidate
       max_time: 600.0  # s [0.0, 1000000.0]: wall-clock budget per candidate; 0 = none
       successes: 3  # 1 [1, 1000]: stop after this many successful candidates
+      tip_search_evals: 20000  # 1 [0, 100000000]: budget of the finger-tip pre-search that screens a candidate (0 = none)
+      tip_search_population: 1000  # 1 [10, 10000000]: CRS2 population of the finger-tip pre-search
       offset: 0.002  # m [0.0, 0.05]: outward offset of the object before collision tests
       arm_clearance: 0.0  # m [0.0, 0.5]: minimum distance between the UR5 links and object/floor
       seed: 0  # 1 [0, 2147483647]: random seed

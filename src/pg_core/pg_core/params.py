@@ -98,6 +98,10 @@ class TrajParams:
     max_evals: int = _p(300000, "1", 1, 100000000, "evaluation budget per candidate")
     max_time: float = _p(600.0, "s", 0.0, 1e6, "wall-clock budget per candidate; 0 = none")
     successes: int = _p(3, "1", 1, 1000, "stop after this many successful candidates")
+    tip_search_evals: int = _p(
+        20000, "1", 0, 100000000, "budget of the finger-tip pre-search that screens a candidate (0 = none)"
+    )
+    tip_search_population: int = _p(1000, "1", 10, 10000000, "CRS2 population of the finger-tip pre-search")
     offset: float = _p(0.002, "m", 0.0, 0.05, "outward offset of the object before collision tests")
     arm_clearance: float = _p(0.0, "m", 0.0, 0.5, "minimum distance between the UR5 links and object/floor")
     seed: int = _p(0, "1", 0, 2**31 - 1, "random seed")

@@ -16,6 +16,7 @@ floor is not a success.
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import math
 import time
@@ -70,6 +71,7 @@ class TrajResult:
     history: list = field(default_factory=list)
     search_cpu_s: float = math.nan  # CPU seconds of this process inside the CRS2 search (NLopt + evaluations)
     cut_short: int = 0  # evaluations stopped once their cost reached the population's worst (see _Tracker)
+    tip_evaluations: int = 0  # of ``evaluations``, those of the finger-tip pre-search (see tip_search)
 
 
 class _Tracker:
@@ -191,6 +193,38 @@ def run_crs(
     return tracker
 
 
+def tip_search(
+    world: CollisionWorld,
+    scene: Scene,
+    design: Design,
+    params: TrajParams,
+    progress: ProgressFn | None = None,
+    should_stop: StopFn | None = None,
+    robot: UR5 | None = None,
+) -> _Tracker:
+    """CRS2 over the keyframes alone for the three finger tips: each finger shrunk to its tip point.
+
+    A relaxation of the whole problem (no finger bodies; the tips and the FFO keep their floor terms): every
+    collision-free design also clears the tips, so a candidate whose tips find no way in within this small
+    budget (a few traced paths per evaluation, ``tip_search_population`` and ``tip_search_evals`` instead of
+    the full population and budget: 1-4 s) is given up before the full search would spend its budget on it
+    (on front_key, ranks 0-3 were screened out so, each of which had run out the full budget before).
+    Returns the tracker. (Starting the full search from the
+    tips' solution was tried: on front_key rank 7 it took 37323 evaluations against 41720 from x = 0, and
+    it failed on rank 5 as the plain start does; the full search keeps the paper's start.)
+    """
+    tips = design.skeleton[:, -1:, :]
+    points = Design(np.concatenate([tips, tips], axis=1), design.keyframes)
+    tip_params = dataclasses.replace(
+        params,
+        finger_joints=2,
+        population=max(params.tip_search_population, 6 * (params.n_keyframes - 2) + 1),
+        max_evals=params.tip_search_evals,
+    )
+    objective = Objective(world, scene.T_base_object, points, tip_params, scene.floor_z, robot)
+    return run_crs(objective, tip_params, progress, should_stop)
+
+
 def optimize_candidate(
     scene: Scene,
     candidate,
@@ -214,7 +248,36 @@ def optimize_candidate(
     except PgError as exc:
         return _failure(params, rank, exc.code, exc.message, start)
     objective = Objective(world, scene.T_base_object, design, params, scene.floor_z, robot)
-    tracker = run_crs(objective, params, progress, should_stop)
+    tip_evals = 0
+    tracker = None
+    if params.tip_search_evals > 0:
+        tips = tip_search(world, scene, design, params, progress, should_stop, robot)
+        tip_evals = tips.evals
+        if tips.canceled:  # the best so far is the start design
+            tracker = _Tracker(objective, None, None, start)
+            tracker(np.zeros(objective.dimension), None)
+            tracker.canceled = True
+        elif not tips.solved:
+            t = tips.best_terms
+            result = _failure(
+                params,
+                rank,
+                ErrorCode.NO_TRAJECTORY,
+                f"the finger tips alone find no collision-free way in ({tips.evals} evaluations of the tip "
+                f"pre-search; at best their paths still cross the object over {t.get('E_t', math.nan):.4g} m "
+                f"and dip {t.get('E_r', math.nan):.4g} m below the floor clearances)",
+                start,
+            )
+            result.evaluations = result.tip_evaluations = tip_evals
+            return result
+    if tracker is None:
+        counted = progress
+        if progress is not None and tip_evals:  # feedback counts the pre-search's evaluations too
+
+            def counted(evals: int, cost: float, terms: dict, elapsed: float) -> None:
+                progress(tip_evals + evals, cost, terms, elapsed)
+
+        tracker = run_crs(objective, params, counted, should_stop)
     best = objective.design(tracker.best_x)
     skeleton = _with_contacts(best, scene, contacts)
     elapsed = time.monotonic() - start
@@ -224,8 +287,9 @@ def optimize_candidate(
         skeleton=skeleton,
         cost=float(tracker.best_cost),
         terms={k: float(tracker.best_terms.get(k, math.nan)) for k in ("E_g", "E_t", "E_r", "L")},
-        evaluations=tracker.evals,
+        evaluations=tip_evals + tracker.evals,
         elapsed_s=elapsed,
+        tip_evaluations=tip_evals,
         arm_clearance=math.nan,
         rank=rank,
         canceled=tracker.canceled,

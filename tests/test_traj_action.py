@@ -75,12 +75,14 @@ def test_solves_and_reports_feedback(traj):
 
 def test_cancel_returns_within_a_second_with_the_best_so_far(traj):
     client, _ = traj
-    # The flange cannot be 0.5 m above the floor at this grasp: the search never ends by itself.
+    # The flange cannot be 0.5 m above the floor at this grasp: the search never ends by itself (without the
+    # tip pre-search, which would give the candidate up within a second).
     endless = {
         "traj.population": 2000,
         "traj.max_evals": 10_000_000,
         "traj.max_time": 600.0,
         "traj.floor_clearance": 0.5,
+        "traj.tip_search_evals": 0,
     }
     result, _, latency = _run(client, _goal(slotted_block(), endless), cancel_after_feedback=True)
     assert latency < 1.0, f"cancel took {latency:.2f} s"
@@ -115,7 +117,7 @@ def test_sigint_during_a_goal_ends_the_process_promptly_and_quietly(tmp_path):
             client = LockedActionClient(node, OptimizeTrajectory, "/traj_sigint/pg_traj/optimize_trajectory")
             assert client.wait_for_server(timeout_sec=30), rosproc.log_text(proc)
             endless = {"traj.population": 2000, "traj.max_evals": 10_000_000, "traj.max_time": 600.0}
-            goal = _goal(slotted_block(), {**endless, "traj.floor_clearance": 0.5})
+            goal = _goal(slotted_block(), {**endless, "traj.floor_clearance": 0.5, "traj.tip_search_evals": 0})
             feedback = []
             handle = rosproc.wait_future(client.send_goal_async(goal, feedback_callback=feedback.append), 30, "goal")
             deadline = time.monotonic() + 120

@@ -58,11 +58,12 @@ def cases(args):
         from evaluation_set import entry_by_name, entry_setup
 
         from pg_grasp.pipeline import generate_candidates
+        from pg_grasp.sampling import FingerModel
 
         for obj in args.grasp:
             _, scene, params = entry_setup(entry_by_name(obj))
             t = time.monotonic()
-            found = generate_candidates(scene, params.grasp)
+            found = generate_candidates(scene, params.grasp, FingerModel.from_traj(params.traj))
             print(f"# {obj}: pg_grasp gave {len(found.candidates)} candidates in {time.monotonic() - t:.1f} s")
             yield obj, scene, found.candidates[: args.per_object]
 

@@ -33,6 +33,10 @@ MAX_CELLS = 400_000
 # Ray casts (embree, float32) are trusted to this distance, metres: a hit this close to a segment's end
 # does not block it, and rays start this far along the segment so that a point on the surface sees out.
 RAY_TOL = 1e-5
+# The trajectory stage's skeleton grid (pg_traj.initialize builds its initial fingers in it), here so that the
+# grasp stage's contact filter (pg_grasp.sampling.FingerModel) judges a finger with the same grid.
+SKELETON_VOXEL = 0.002  # m
+SKELETON_CLEARANCE = 0.001  # m kept from the offset collision surface by grid paths
 
 _NEIGHBOURS = np.array(
     [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) > (0, 0, 0)], dtype=int

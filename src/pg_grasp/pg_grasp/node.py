@@ -3,6 +3,10 @@
 A thin adapter: it turns the request into a scene (pg_ros.convert), runs the pure pipeline
 (pg_grasp.pipeline) and answers with the ranked candidates, or with a specific error. A bad request never
 takes the node down.
+
+The node also declares the ``traj`` section: the contact filter judges each contact with the finger pg_traj
+will build (``traj.offset``, ``traj.skeleton_floor_clearance``), so the shared params file and a request's
+``traj.*`` overrides reach it as they reach pg_traj.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from rclpy.node import Node
 from pg_core.errors import ErrorCode
 from pg_core.params import Params
 from pg_grasp.pipeline import generate_candidates
+from pg_grasp.sampling import FingerModel
 from pg_msgs.msg import GraspCandidate
 from pg_msgs.srv import GenerateGraspCandidates
 from pg_ros.convert import (
@@ -46,7 +51,7 @@ def candidate_msg(scene, cand) -> GraspCandidate:
 class GraspNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("pg_grasp", **kwargs)
-        self.params: Params = declare_params(self, ("scene", "grasp"))
+        self.params: Params = declare_params(self, ("scene", "grasp", "traj"))
         self.create_service(GenerateGraspCandidates, SERVICE, self.on_request)
         self.get_logger().info(f"serving ~/{SERVICE} (mu={self.params.grasp.mu}, points={self.params.grasp.n_points})")
 
@@ -55,7 +60,7 @@ class GraspNode(Node):
         try:
             params = parameters_from_msg(request.parameters, self.params)
             scene = scene_from_spec(request.object, params)
-            result = generate_candidates(scene, params.grasp)
+            result = generate_candidates(scene, params.grasp, FingerModel.from_traj(params.traj))
         except Exception as exc:  # every failure becomes an answer; the node stays up
             response.error = error_from_exception(exc)
             response.seconds = time.monotonic() - t0

@@ -4,8 +4,10 @@
 :class:`pg_core.scene.Scene`. Everything is in the robot base frame (Z up, floor ``z = scene.floor_z``,
 gravity -Z), metres; forces are newtons per newton of object weight.
 
-Steps (timed separately): ``freespace`` (voxel grid and shortest paths from the flange origin, FFO),
-``sampling`` (surface points; drop those near the floor or not joined to the FFO), ``stability`` (random
+Steps (timed separately): ``freespace`` (voxel grid and shortest paths from the flange origin, FFO, kept as
+far from the object and the floor as pg_traj keeps its fingers, see :class:`pg_grasp.sampling.FingerModel`),
+``sampling`` (surface points; drop those near the floor, those with no finger tip on pg_traj's collision
+surface clear of the floor, and those whose tip is not joined to the FFO), ``stability`` (random
 triples of the points kept, partial force closure), ``reachability`` (contact-breaking motion),
 ``ranking`` (partial minimum wrench, finger length, Pareto fronts, contact forces of the returned GCs).
 """
@@ -21,12 +23,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pg_core.errors import ErrorCode, PgError
-from pg_core.freespace import FreeSpace
 from pg_core.params import GraspParams, ParamError, params_from_dict
 from pg_core.scene import Scene
 from pg_grasp.ranking import finger_lengths, rank_candidates
 from pg_grasp.reachability import reachability
-from pg_grasp.sampling import TripleSampler, contact_filter, sample_surface
+from pg_grasp.sampling import FingerModel, TripleSampler, contact_filter, sample_surface
 from pg_grasp.stability import (
     contact_forces,
     contact_wrenches,
@@ -36,8 +37,6 @@ from pg_grasp.stability import (
     stable_mask,
 )
 
-# Finger paths keep this far from the object (m; raised to half a voxel diagonal by FreeSpace).
-PATH_CLEARANCE = 0.001
 # The path grid extends this far (m), and at least PATH_MARGIN_VOXELS voxels, beyond the object and the FFO.
 PATH_MARGIN = 0.01
 PATH_MARGIN_VOXELS = 3
@@ -61,7 +60,7 @@ class GraspCandidate:
     normals: np.ndarray  # (3, 3) outward unit normals of the object at the contacts
     stable: bool
     partial_min_wrench: float  # per N of weight, torque / torque_scale; inf = force closure
-    finger_length: float  # m
+    finger_length: float  # m, longest of the paths from the FFO to the three finger tips
     rank: int  # 0 = best
     front: int  # Pareto front, 0 = non-dominated
     contact_forces: np.ndarray  # (3, 3) force applied to the object at each contact (least-norm solution)
@@ -71,11 +70,12 @@ class GraspCandidate:
 class CandidateSet:
     """The ranked candidates (best first, at most ``max_returned``), the counts per step and the timings.
 
-    ``counts``: ``points`` sampled, ``points_above_floor``, ``points_connected`` (to the FFO), ``sampled``
+    ``counts``: ``points`` sampled, ``points_above_floor``, ``points_with_tip`` (a finger tip on pg_traj's
+    collision surface, above the floor), ``points_connected`` (that tip to the FFO), ``sampled``
     (GCs drawn), ``stable``, ``reachable``, ``robust`` (reachable with a partial minimum wrench above
     ``FRAGILE_WRENCH``; the fragile rest are ranked after them, see :mod:`pg_grasp.ranking`), ``returned``.
     ``timing_s``: seconds per step and ``total``. ``info``: the derived settings used (``torque_scale`` m,
-    ``path_voxel`` m, ``center_mass`` base frame).
+    ``path_voxel`` m, ``center_mass`` base frame, ``finger``: the finger model's fields, m).
     """
 
     candidates: list[GraspCandidate]
@@ -92,6 +92,22 @@ def validated(params: GraspParams) -> GraspParams:
         return params_from_dict({"grasp": dataclasses.asdict(params)}).grasp
     except ParamError as exc:
         raise PgError(ErrorCode.BAD_PARAMETER, str(exc)) from exc
+
+
+def validated_finger(finger: FingerModel) -> FingerModel:
+    """``finger`` checked against the ranges of the trajectory parameters it comes from; PgError(BAD_PARAMETER)
+    otherwise."""
+    if not isinstance(finger, FingerModel):
+        raise PgError(ErrorCode.BAD_PARAMETER, f"the finger model must be a FingerModel, got {type(finger).__name__}")
+    try:
+        params_from_dict({"traj": {"offset": finger.offset, "skeleton_floor_clearance": finger.floor_clearance}})
+    except ParamError as exc:
+        raise PgError(ErrorCode.BAD_PARAMETER, f"finger model: {exc}") from exc
+    for name in ("clearance", "floor_gap", "reach"):
+        value = getattr(finger, name)
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+            raise PgError(ErrorCode.BAD_PARAMETER, f"finger model: {name} must be a length ≥ 0 m, got {value!r}")
+    return finger
 
 
 class _Steps:
@@ -141,10 +157,17 @@ def bounding_radius(vertices: np.ndarray, centre: np.ndarray) -> float:
 def generate_candidates(
     scene: Scene,
     params: GraspParams,
+    finger: FingerModel | None = None,
     progress: Progress | None = None,
     should_stop: ShouldStop | None = None,
 ) -> CandidateSet:
     """Ranked GC candidates for ``scene`` (see the module docstring).
+
+    ``finger``: the finger the trajectory stage will build (:class:`pg_grasp.sampling.FingerModel`: the
+    collision offset, the floor clearance of its tip and how its path keeps clear, metres); build it with
+    ``FingerModel.from_traj(params.traj)`` from the same request's parameters. A contact is kept only when such
+    a finger can end at it, and finger lengths run to its tips. None: ``FingerModel()``, the defaults of
+    ``Params().traj``.
 
     ``params.n_candidates`` GCs are drawn. With ``params.min_stable`` > 0, further batches of that size are
     drawn (never repeating a triple) while fewer than that many GCs are stable, up to ``params.max_draws`` in
@@ -155,6 +178,7 @@ def generate_candidates(
     NO_REACHABLE_CANDIDATE (with the counts in the message), CANCELED.
     """
     p = validated(params)
+    finger = validated_finger(FingerModel() if finger is None else finger)
     min_stable, max_draws = p.min_stable, p.max_draws
     steps = _Steps(progress, should_stop)
     t_total = time.perf_counter()
@@ -170,28 +194,27 @@ def generate_candidates(
     steps.start("freespace")
     sides = mesh.bounds[1] - mesh.bounds[0]
     voxel = p.path_voxel if p.path_voxel > 0 else PATH_VOXEL_FRACTION * float(sides.min())
-    space = FreeSpace(
-        mesh,
-        floor_z=scene.floor_z,
-        voxel=voxel,
-        margin=max(PATH_MARGIN, PATH_MARGIN_VOXELS * voxel),
-        clearance=PATH_CLEARANCE,
-        include=ffo[None],
-    )
+    space = finger.free_space(mesh, scene.floor_z, voxel, max(PATH_MARGIN, PATH_MARGIN_VOXELS * voxel), ffo[None])
     field_ffo = space.from_source(ffo)
     steps.done()
 
     steps.start("sampling")
     samples = sample_surface(mesh, p.n_points, rng_points)
-    above, connected = contact_filter(samples, scene.floor_z, p.contact_floor_clearance, field_ffo)
-    points = samples.subset(connected)
-    counts.update(points=len(samples), points_above_floor=int(above.sum()), points_connected=len(points))
+    masks = contact_filter(samples, mesh, scene.floor_z, p.contact_floor_clearance, finger, field_ffo)
+    points = samples.subset(masks.connected)
+    tips = masks.tips[masks.connected]
+    n_above, n_tipped = int(masks.above_floor.sum()), int(masks.tipped.sum())
+    counts.update(
+        points=len(samples), points_above_floor=n_above, points_with_tip=n_tipped, points_connected=len(points)
+    )
     if len(points) < 3:
         counts.update(sampled=0, stable=0, reachable=0)
         raise PgError(
             ErrorCode.NO_STABLE_CANDIDATE,
-            f"only {len(points)} of {len(samples)} surface points can be contacts ({int(above.sum())} lie "
-            f"{p.contact_floor_clearance} m above the floor, {len(points)} of those are joined to the flange): "
+            f"only {len(points)} of {len(samples)} surface points can be contacts ({n_above} lie "
+            f"{p.contact_floor_clearance} m above the floor, {n_tipped} of those have a finger tip on the "
+            f"{finger.offset} m offset surface {finger.floor_clearance} m above the floor, {len(points)} of those "
+            f"tips are joined to the flange keeping {finger.offset + finger.clearance:.4f} m from the object): "
             f"no GC of 3 points; {_counts_text(counts)}",
         )
     steps.done()
@@ -239,7 +262,7 @@ def generate_candidates(
     steps.start("ranking")
     wrench = steps.chunked(lambda s: partial_min_wrench(wrenches[idx[s]], target), len(idx))
     steps.check()
-    length = finger_lengths(field_ffo, points.points, triples[idx])
+    length = finger_lengths(field_ffo, tips, triples[idx])
     counts["robust"] = int((wrench > FRAGILE_WRENCH).sum())
     order, front = rank_candidates(wrench, length, FRAGILE_WRENCH)
     order = order[: p.max_returned]
@@ -263,7 +286,12 @@ def generate_candidates(
     ]
     counts["returned"] = len(candidates)
     steps.timing["total"] = time.perf_counter() - t_total
-    info = {"torque_scale": torque_scale, "path_voxel": space.voxel, "center_mass": com.tolist()}
+    info = {
+        "torque_scale": torque_scale,
+        "path_voxel": space.voxel,
+        "center_mass": com.tolist(),
+        "finger": dataclasses.asdict(finger),
+    }
     return CandidateSet(candidates, counts, steps.timing, info)
 
 

@@ -2,7 +2,8 @@
 
 Two objectives: the partial minimum wrench (higher is better, see :mod:`pg_grasp.stability`) and the
 estimated finger length (shorter is better): the longest of the three shortest collision-free paths from the
-flange origin to the contacts (:class:`pg_core.freespace.SourceField`). GCs are split into Pareto fronts by
+flange origin to the finger tips, i.e. the contacts moved out onto pg_traj's offset surface
+(:class:`pg_core.freespace.SourceField`, :class:`pg_grasp.sampling.FingerModel`). GCs are split into Pareto fronts by
 non-dominated sorting (front 0 = not dominated by any other GC), and ordered by front, then by finger length,
 then by wrench (higher first).
 

@@ -1,8 +1,16 @@
-"""Contact-point sampling and random grasp configurations (GCs).
+"""Contact-point sampling, the contact filter and random grasp configurations (GCs).
 
 Points and normals are in the frame of the mesh given (the pipeline passes the object in the robot base frame,
 metres). Normals are the outward unit normals of the faces the points lie on (meshes from
 ``pg_core.mesh.validate`` have consistently outward faces).
+
+The contact filter keeps a point only where the finger that the trajectory stage (pg_traj) will build can end
+at it, judged with that stage's model (:class:`FingerModel`): pg_traj tests collisions against the object
+offset outward by ``offset`` and ends each finger at the contact moved out along its normal onto that offset
+surface (the *tip*); its initial skeleton is the shortest path from the flange origin that keeps a clearance
+from the offset surface and stays ``floor_clearance`` above the floor. Here the offset surface is stood for by
+the points ``offset`` from the object itself (a clearance of ``offset`` more in the path grid), which keeps
+pg_traj's collision world out of this package.
 """
 
 from __future__ import annotations
@@ -13,8 +21,90 @@ from dataclasses import dataclass
 
 import numpy as np
 import trimesh
+from scipy.spatial import cKDTree
 
-from pg_core.freespace import SourceField
+from pg_core.freespace import SKELETON_CLEARANCE, SKELETON_VOXEL, FreeSpace, SourceField
+from pg_core.params import TrajParams
+
+# pg_traj's skeleton grid (pg_core.freespace SKELETON_VOXEL, SKELETON_CLEARANCE), m: 2 mm voxels keeping 1 mm
+# from its offset surface, which FreeSpace raises to half a voxel diagonal (sqrt(3) mm). Its voxel centres lie
+# (k + 1/2) voxels above its raised floor, so the lowest free ones, the first at or above that clearance, are
+# 3 mm above it. FreeSpace blocks the voxels whose centre lies within a band (the clearance + a voxel's
+# quantisation, half its diagonal + the quarter-voxel sample spacing) of a voxel holding the surface: the free
+# room begins at most band + quantisation from the surface (6.19 mm there). It joins a tip to the free voxels
+# up to band + 2 voxels, looked up in a stencil centred on the tip's voxel, so only those within band + 2
+# voxels - half a diagonal (6.23 mm) are sure to be in it wherever the tip lies: SKELETON_REACH, 0.04 mm past
+# the deepest the free room can begin. pg_grasp's grid has its own voxel: :meth:`FingerModel.end_reach` keeps
+# that margin past its own deepest band. Of 4995 points sampled on toy_103, bowl, top_key, bunny and mug, 4
+# pass here and fail in pg_traj (11 with the full 2 voxels, which would turn away 132 fewer of the 3853 that
+# pg_traj joins); the former filter passed 110 that fail there.
+_QUANTISATION = math.sqrt(3.0) / 2.0 + 0.25  # per voxel edge: half a diagonal + the sample spacing
+SKELETON_PATH_CLEARANCE = max(SKELETON_CLEARANCE, math.sqrt(3.0) / 2.0 * SKELETON_VOXEL)
+SKELETON_FLOOR_GAP = (math.ceil(SKELETON_PATH_CLEARANCE / SKELETON_VOXEL - 0.5) + 0.5) * SKELETON_VOXEL
+SKELETON_REACH = (2.0 - math.sqrt(3.0) - _QUANTISATION + math.sqrt(3.0) / 2.0) * SKELETON_VOXEL
+# pg_traj's tip is the first crossing of its offset surface walking out from the contact along the normal. Here
+# the walk tries these multiples of the offset and takes the first point at least (1 - TIP_TOLERANCE) * offset
+# from the object; past 4 offsets (pg_traj's own limit, less its mesh-size allowance) the contact has no tip:
+# it sits in a crease or a gap narrower than the offset (pg_traj's tip lands up to 22 mm from such contacts in
+# the top key's chamber). The 2 % absorbs round-off and the facets of curved surfaces (the distance drops to
+# offset * cos θ at a concave dihedral angle θ: 2 % at 11°); the walk steps over sharper creases.
+TIP_WALK = (1.0, 1.25, 1.5, 2.0, 3.0, 4.0)
+TIP_TOLERANCE = 0.02
+# Rays from a surface point start this far out (m), past the float32 round-off of the ray caster (embree).
+RAY_START = 1e-5
+
+_TRAJ = TrajParams()
+
+
+@dataclass(frozen=True)
+class FingerModel:
+    """The finger pg_traj builds to a contact, as far as the contact filter needs it. Metres.
+
+    ``offset``: outward offset of the object in pg_traj's collision tests (``traj.offset``); the finger tip lies
+    on the offset surface, along the contact's normal (:func:`finger_tips`). ``floor_clearance``: height above
+    the floor that the tip keeps (``traj.skeleton_floor_clearance``). The skeleton's path from the flange origin
+    keeps ``clearance`` from the offset surface (``offset + clearance`` from the object) and runs through free
+    room at least ``floor_gap`` above ``floor_clearance``; its straight end, from that free room to the tip,
+    reaches ``reach`` past the deepest that the free room around the offset surface can begin (:meth:`end_reach`).
+    The defaults of the last three are those of pg_traj's skeleton grid.
+    """
+
+    offset: float = _TRAJ.offset
+    floor_clearance: float = _TRAJ.skeleton_floor_clearance
+    clearance: float = SKELETON_PATH_CLEARANCE
+    floor_gap: float = SKELETON_FLOOR_GAP
+    reach: float = SKELETON_REACH
+
+    @classmethod
+    def from_traj(cls, traj: TrajParams) -> FingerModel:
+        """The model for the trajectory parameters ``traj`` (its offset and skeleton floor clearance)."""
+        return cls(offset=float(traj.offset), floor_clearance=float(traj.skeleton_floor_clearance))
+
+    def end_reach(self, space: FreeSpace) -> float:
+        """Longest straight end (m) of a path of ``space`` (built by :meth:`free_space`) to a tip: ``reach``
+        past the deepest that the free room of ``space`` can begin, less the offset (the tip lies that far out)."""
+        band = space.reach - 2.0 * space.voxel  # FreeSpace's reach is its blocked band + 2 voxels
+        return max(band + _QUANTISATION * space.voxel - self.offset + self.reach, 0.0)
+
+    def free_space(
+        self, mesh: trimesh.Trimesh, floor_z: float, voxel: float, margin: float, include: np.ndarray
+    ) -> FreeSpace:
+        """Free space of the skeleton's paths around ``mesh`` (base frame): its free voxels keep ``offset +
+        clearance`` from the object and ``floor_clearance + floor_gap`` from the floor plane ``z = floor_z``, as
+        pg_traj's grid does around its offset surface with its floor raised by ``floor_clearance``.
+
+        FreeSpace keeps one clearance from both the object and its floor, so its floor is shifted by the
+        difference. Where FreeSpace raises the clearance to half a (coarsened) voxel diagonal the floor margin
+        grows with it.
+        """
+        return FreeSpace(
+            mesh,
+            floor_z=floor_z + self.floor_clearance + self.floor_gap - self.offset - self.clearance,
+            voxel=voxel,
+            margin=margin,
+            clearance=self.offset + self.clearance,
+            include=include,
+        )
 
 
 @dataclass
@@ -45,20 +135,126 @@ def sample_surface(mesh: trimesh.Trimesh, n: int, rng: np.random.Generator) -> S
     return SurfacePoints(points, np.asarray(mesh.face_normals[faces], dtype=float), faces)
 
 
-def contact_filter(
-    samples: SurfacePoints, floor_z: float, floor_clearance: float, field: SourceField | None
+def finger_tips(
+    mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndarray, offset: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Masks (N,) of the points that may be contacts.
+    """``(tips (N, 3), found (N,))``: each point on ``mesh`` moved out along its outward unit normal onto the
+    surface ``offset`` (m) from the object: the first of ``TIP_WALK`` times the offset that lies that far (within
+    ``TIP_TOLERANCE``) before the normal's ray meets the object again. ``found`` is False, and the tip ``offset``
+    along the normal, where none does."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    normals = np.asarray(normals, dtype=float).reshape(-1, 3)
+    tips = points + offset * normals
+    found = np.zeros(len(points), dtype=bool)
+    if offset <= 0 or len(points) == 0:
+        found[:] = offset <= 0
+        return tips, found
+    # Where the ray along the normal meets the object again (a facing wall): the walk stops short of it.
+    origins = points + RAY_START * normals
+    _, ray, loc = mesh.ray.intersects_id(origins, normals, multiple_hits=False, return_locations=True)
+    wall = np.full(len(points), np.inf)
+    if len(ray):
+        wall[ray] = np.einsum("ij,ij->i", loc - origins[ray], normals[ray]) + RAY_START
+    todo = np.arange(len(points))
+    for step in TIP_WALK:
+        todo = todo[step * offset < wall[todo]]
+        if len(todo) == 0:
+            break
+        trial = points[todo] + step * offset * normals[todo]
+        _, dist, _ = mesh.nearest.on_surface(trial)
+        ok = dist >= (1.0 - TIP_TOLERANCE) * offset
+        tips[todo[ok]] = trial[ok]
+        found[todo[ok]] = True
+        todo = todo[~ok]
+    return tips, found
 
-    Returns ``(above_floor, connected)``: points at least ``floor_clearance`` (m) above the floor plane
-    ``z = floor_z`` (base frame), and among those the points that a collision-free path joins to the source of
-    ``field`` (the flange origin); ``connected`` is all True when ``field`` is None.
+
+def joined(field: SourceField, points: np.ndarray, reach: float, normals: np.ndarray | None = None) -> np.ndarray:
+    """(K,) True where a collision-free path joins the field's source to each point (K, 3, base frame): the
+    straight segment, or a grid path ending in a segment of at most ``reach`` (m) to the point that, with
+    ``normals`` (K, 3), arrives from the side each normal points to.
+
+    :meth:`SourceField.connected` with the end segment's length set by the caller (FreeSpace's own reach
+    there), so that a finger is joined as far from its free room as pg_traj's grid joins it; never beyond
+    FreeSpace's reach, so that :meth:`SourceField.paths` draws the path to every point joined here. The side
+    condition stands for pg_traj's test of that segment against the offset surface, on which its tip lies: a
+    segment leaving the tip inward runs inside that surface (e.g. from a tip under a flat bottom up to free
+    room beside the object), though it misses the object itself.
     """
-    above = samples.points[:, 2] >= floor_z + floor_clearance
-    connected = above.copy()
-    if field is not None and above.any():
-        connected[above] = field.connected(samples.points[above])
-    return above, connected
+    space = field.space
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    normals = None if normals is None else np.asarray(normals, dtype=float).reshape(-1, 3)
+    out = space.visible(np.repeat(field.source[None], len(points), axis=0), points)
+    if normals is not None:
+        out &= np.einsum("ij,ij->i", field.source - points, normals) >= 0
+    rest = np.flatnonzero(~out)
+    reached = np.flatnonzero(np.isfinite(field.dist))
+    if len(rest) == 0 or len(reached) == 0:
+        return out
+    near = cKDTree(space.centres[reached]).query_ball_point(points[rest], min(reach, space.reach))
+    sizes = np.array([len(n) for n in near])
+    if sizes.sum() == 0:
+        return out
+    pi = np.repeat(rest, sizes)
+    node = reached[np.concatenate([np.asarray(n, dtype=np.int64) for n in near if len(n)])]
+    if normals is not None:
+        outward = np.einsum("ij,ij->i", space.centres[node] - points[pi], normals[pi]) >= 0
+        pi, node = pi[outward], node[outward]
+    seg = np.linalg.norm(space.centres[node] - points[pi], axis=1)
+    order = np.lexsort((seg, pi))  # nearest voxels first, point by point
+    pi, node = pi[order], node[order]
+    rank = np.arange(len(pi)) - np.searchsorted(pi, pi)
+    lo, batch = 0, 8
+    while True:
+        sel = np.flatnonzero((rank >= lo) & (rank < lo + batch) & ~out[pi])
+        if len(sel) == 0:
+            return out
+        out[pi[sel[space.visible(space.centres[node[sel]], points[pi[sel]])]]] = True
+        lo += batch
+        batch *= 4
+
+
+@dataclass
+class ContactMasks:
+    """Nested masks (N,) of the sampled points that may be contacts; each implies the one before.
+
+    ``above_floor``: the point lies the contact floor clearance above the floor. ``tipped``: a finger tip on the
+    offset surface along its normal exists (:func:`finger_tips`) and lies the finger model's
+    ``floor_clearance`` above the floor. ``connected``: a path of the skeleton's free space joins the flange
+    origin to that tip. ``tips`` (N, 3): the tips, base frame.
+    """
+
+    above_floor: np.ndarray
+    tipped: np.ndarray
+    connected: np.ndarray
+    tips: np.ndarray
+
+
+def contact_filter(
+    samples: SurfacePoints,
+    mesh: trimesh.Trimesh,
+    floor_z: float,
+    floor_clearance: float,
+    finger: FingerModel,
+    field: SourceField | None,
+) -> ContactMasks:
+    """Which of ``samples`` (on ``mesh``, base frame) the finger pg_traj builds can end at.
+
+    ``floor_z``: the floor plane's height (m, base frame); ``floor_clearance`` (m): the least height of a
+    contact above it. ``field``: paths from the flange origin through ``finger.free_space(...)``; the
+    ``connected`` step is skipped (equal to ``tipped``) when it is None.
+    """
+    points = samples.points
+    above = points[:, 2] >= floor_z + floor_clearance
+    tips = points + finger.offset * samples.normals
+    tipped = above.copy()
+    if above.any():
+        tips[above], found = finger_tips(mesh, points[above], samples.normals[above], finger.offset)
+        tipped[above] = found & (tips[above, 2] >= floor_z + finger.floor_clearance)
+    connected = tipped.copy()
+    if field is not None and tipped.any():
+        connected[tipped] = joined(field, tips[tipped], finger.end_reach(field.space), samples.normals[tipped])
+    return ContactMasks(above, tipped, connected, tips)
 
 
 class TripleSampler:

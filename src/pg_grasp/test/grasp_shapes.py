@@ -25,3 +25,14 @@ def t_shape() -> trimesh.Trimesh:
 
 def gravity() -> np.ndarray:
     return np.array([0.0, 0.0, -1.0])
+
+
+def table(underside: float) -> trimesh.Trimesh:
+    """The T's 8 x 3 cm bar, 1.5 cm thick, on its 2 cm wide stem, with the bar's underside ``underside`` (m)
+    above the floor: below about 12.5 mm the slot under the bar is too low for a finger (see
+    test_finger_model)."""
+    bar = trimesh.creation.box(bounds=[(-0.04, -0.015, underside), (0.04, 0.015, underside + 0.015)])
+    stem = trimesh.creation.box(bounds=[(-0.01, -0.015, 0.0), (0.01, 0.015, underside + 0.001)])
+    mesh = trimesh.boolean.union([bar, stem], engine="manifold")
+    assert mesh.is_watertight
+    return mesh

@@ -58,7 +58,9 @@ def test_candidates_are_on_the_surface_above_the_floor_and_in_equilibrium(t_scen
         np.testing.assert_allclose(np.cross(cand.contacts - com, f).sum(axis=0), 0.0, atol=1e-6)
         # Each force pushes into the object, inside its friction cone.
         assert np.all(np.einsum("ij,ij->i", f, -cand.normals) >= -1e-9)
-        assert cand.finger_length >= np.linalg.norm(cand.contacts - ffo, axis=1).max() - 1e-12
+        # The path runs to the finger tips, at most 4 offsets out along the normals (pg_grasp.sampling.TIP_WALK).
+        reach = np.linalg.norm(cand.contacts - ffo, axis=1).max() - 4 * Params().traj.offset
+        assert cand.finger_length >= reach - 1e-12
     robust = [x for x in t_result.candidates if x.partial_min_wrench > 1e-9]
     assert robust and t_result.candidates[0].partial_min_wrench > 0
 

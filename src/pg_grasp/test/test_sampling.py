@@ -5,8 +5,7 @@ import math
 import numpy as np
 from grasp_shapes import cube, t_shape
 
-from pg_core.freespace import FreeSpace
-from pg_grasp.sampling import contact_filter, draw_triples, sample_surface
+from pg_grasp.sampling import FingerModel, contact_filter, draw_triples, sample_surface
 
 
 def test_points_lie_on_the_surface_with_outward_normals():
@@ -34,15 +33,18 @@ def test_filter_drops_floor_points_and_points_not_joined_to_the_source():
     mesh.apply_translation([0.0, 0.1, 0.0])
     source = np.array([0.0, 0.0, 0.04])
     s = sample_surface(mesh, 500, np.random.default_rng(1))
-    field = FreeSpace(mesh, 0.0, 0.002, 0.01, 0.001, include=source[None]).from_source(source)
-    above, connected = contact_filter(s, 0.0, 0.01, field)
-    np.testing.assert_array_equal(above, s.points[:, 2] >= 0.01)
-    assert not (connected & ~above).any()
+    finger = FingerModel()
+    field = finger.free_space(mesh, 0.0, 0.002, 0.01, source[None]).from_source(source)
+    masks = contact_filter(s, mesh, 0.0, 0.01, finger, field)
+    np.testing.assert_array_equal(masks.above_floor, s.points[:, 2] >= 0.01)
+    assert not (masks.connected & ~masks.tipped).any() and not (masks.tipped & ~masks.above_floor).any()
     # Every face but the bottom can be reached around the cube; points on the bottom face touch the floor.
     faces_up = s.normals[:, 2] > -0.5
-    np.testing.assert_array_equal(connected, above & faces_up)
-    _, all_above = contact_filter(s, 0.0, 0.01, None)
-    np.testing.assert_array_equal(all_above, above)
+    np.testing.assert_array_equal(masks.connected, masks.above_floor & faces_up)
+    np.testing.assert_allclose(masks.tips[faces_up], s.points[faces_up] + finger.offset * s.normals[faces_up])
+    unjoined = contact_filter(s, mesh, 0.0, 0.01, finger, None)
+    np.testing.assert_array_equal(unjoined.connected, unjoined.tipped)
+    np.testing.assert_array_equal(unjoined.tipped, masks.tipped)
 
 
 def test_triples_are_distinct_reproducible_and_cover_indices_uniformly():

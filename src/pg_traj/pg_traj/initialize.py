@@ -24,7 +24,7 @@ import numpy as np
 import trimesh
 
 from pg_core.errors import ErrorCode, PgError
-from pg_core.freespace import FreeSpace
+from pg_core.freespace import SKELETON_CLEARANCE, SKELETON_VOXEL, FreeSpace
 from pg_core.params import TrajParams
 from pg_core.robot import UR5, default_robot, solve_ik
 from pg_core.scene import Scene
@@ -35,9 +35,7 @@ from pg_traj.path_collision import CollisionWorld, path_collision
 
 TIP_EPS = 1e-5  # m the tip stands off the collision surface
 PUSH_MAX = 0.01  # m, largest push of an inner finger vertex away from the surface
-FREESPACE_VOXEL = 0.002  # m
 FREESPACE_MARGIN = 0.02  # m
-FREESPACE_CLEARANCE = 0.001  # m kept from the collision surface by grid paths
 
 
 def world_to_object(world: CollisionWorld, scene: Scene) -> np.ndarray:
@@ -135,7 +133,7 @@ def initial_skeleton(
     floor = scene.floor_z + params.skeleton_floor_clearance
     if space is None:
         space = FreeSpace(
-            mesh_base, floor, FREESPACE_VOXEL, FREESPACE_MARGIN, FREESPACE_CLEARANCE, include=np.vstack([ffo, tips])
+            mesh_base, floor, SKELETON_VOXEL, FREESPACE_MARGIN, SKELETON_CLEARANCE, include=np.vstack([ffo, tips])
         )
     field = space.from_source(ffo)
     fingers = []

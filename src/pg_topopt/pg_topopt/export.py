@@ -170,6 +170,9 @@ def intrusion_depths(
     return depths
 
 
+TOUCH = 0.001  # m: a contact this close to the body counts as touched
+
+
 def check_design(
     body: trimesh.Trimesh,
     contacts: np.ndarray,
@@ -178,7 +181,7 @@ def check_design(
     T_flange_object: np.ndarray,
     tolerance: float,
     mount: MountSpec,
-    touch: float = 0.001,
+    touch: float = TOUCH,
 ) -> dict:
     """Printability and fit: watertight, one body, touches every contact (distance < ``touch`` m), cuts
     into the object at no sampled pose by more than ``tolerance`` m, keeps the mount holes clear."""

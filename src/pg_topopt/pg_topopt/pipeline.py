@@ -300,7 +300,20 @@ def _design(scene, contacts, normals, contact_forces, keyframes, skeleton, param
     out.checks["ok"] = all(out.checks[k] for k in required)
     failed = [k for k in required if not out.checks[k]]
     if failed:
-        out.error = "checks failed: " + ", ".join(failed)
+        out.error = "checks failed: " + ", ".join(_failed_check_text(k, out.checks, tp) for k in failed)
     timings["check"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     return out
+
+
+def _failed_check_text(name: str, checks: dict, tp) -> str:
+    """A failed check with the figures that failed it (mm), for the error message."""
+    if name == "touches_contacts":
+        gaps = ", ".join(f"{1000 * d:.2f}" for d in checks["contact_distance_m"])
+        return f"touches_contacts (contacts {gaps} mm from the body, limit {1000 * export.TOUCH:g} mm)"
+    if name == "within_tolerance":
+        return (
+            f"within_tolerance (cuts {1000 * checks['max_intrusion_m']:.2f} mm into the object, "
+            f"allowed {1000 * tp.swept_tolerance:.2f} mm)"
+        )
+    return name

@@ -30,3 +30,16 @@ def test_the_body_keeps_the_tolerance_above_the_floor_at_every_pose():
     assert min(lowest) >= tol * 0.75 - 1e-9  # merged planes differ from the kept ones by < tol/4
     assert min(lowest) <= tol + 1e-3  # and the cut reaches the floor's margin, not far above it
     assert cut.is_watertight and cut.volume < to_trimesh(body).volume
+
+
+def test_a_failed_check_names_its_figures():
+    from pg_core.params import Params
+    from pg_topopt.pipeline import _failed_check_text
+
+    checks = {"contact_distance_m": [0.0, 0.0019, 0.0], "max_intrusion_m": 0.0012}
+    tp = Params().topopt
+    assert _failed_check_text("touches_contacts", checks, tp) == (
+        "touches_contacts (contacts 0.00, 1.90, 0.00 mm from the body, limit 1 mm)"
+    )
+    assert "1.20 mm into the object, allowed 0.50 mm" in _failed_check_text("within_tolerance", checks, tp)
+    assert _failed_check_text("watertight", checks, tp) == "watertight"

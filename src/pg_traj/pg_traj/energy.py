@@ -332,8 +332,8 @@ def _mark_patch(obj_j, s, ia, ib, grid, origin, step, box_lo, box_hi, mark_u, n_
 
 @nb.njit(cache=True)
 def energy_terms(
-    x, skel0, keys0, chain_p, chain_a, chain_t, t_obj_base, floor_z, h, hs, d_sub, d_lin, world, cull=True,
-    lambda1=1.0, lambda2=1.0, cutoff=np.inf,
+    x, skel0, keys0, chain_p, chain_a, chain_t, t_obj_base, floor_z, h, hs, d_sub, d_lin, world, cull, lambda1,
+    lambda2, cutoff,
 ):  # fmt: skip
     """(E_g, E_t, E_r, L, cost, complete) for decision vector ``x``; see the module docstring for every argument's
     frame.
@@ -345,7 +345,7 @@ def energy_terms(
 
     ``cost`` = lambda1·E_r + lambda2·L + E_t + E_g. ``cutoff``: the evaluation stops as soon as the cost of
     the terms found so far (each a lower bound of its final value) reaches it; ``complete`` is then False,
-    the terms are those lower bounds and ``cost`` ≥ ``cutoff``. With the default (inf) every term is exact.
+    the terms are those lower bounds and ``cost`` ≥ ``cutoff``. With ``cutoff`` = inf every term is exact.
     """
     nf, m = skel0.shape[0], skel0.shape[1]
     n = keys0.shape[0]
@@ -399,8 +399,6 @@ def energy_terms(
         piece_steps[s] = max(1, math.ceil(math.sqrt(move) / d_sub))
         most = max(most, piece_steps[s] + 1)
 
-    samples, seg_first, seg_n = _finger_samples(skel, d_sub)
-
     # E_r: within a piece every depth is linear in u, so its largest value over the time samples is at a
     # piece's end, i.e. at one of the poses. The cheap terms come first: they may end the evaluation.
     e_r = 0.0
@@ -411,6 +409,7 @@ def energy_terms(
     fixed = lambda1 * e_r + lambda2 * reg
     if fixed >= cutoff:
         return 0.0, 0.0, e_r, reg, fixed, False
+    samples, seg_first, seg_n = _finger_samples(skel, d_sub)
 
     # Which finger segments (per piece and time sample) and traced segments may collide: all of them
     # without culling.

@@ -162,9 +162,8 @@ def run_crs(
     params: TrajParams,
     progress: ProgressFn | None = None,
     should_stop: StopFn | None = None,
-    x0: np.ndarray | None = None,
 ) -> _Tracker:
-    """Minimise ``objective`` from ``x0`` (default 0) with CRS2-LM; returns the tracker with the best point."""
+    """Minimise ``objective`` from x = 0 with CRS2-LM; returns the tracker with the best point."""
     start = time.monotonic()
     tracker = _Tracker(objective, progress, should_stop, start, int(params.population))
     opt = nlopt.opt(nlopt.GN_CRS2_LM, objective.dimension)
@@ -178,7 +177,7 @@ def run_crs(
         opt.set_maxtime(float(params.max_time))
     opt.set_min_objective(tracker)
     tracker.opt = opt
-    x0 = np.zeros(objective.dimension) if x0 is None else np.asarray(x0, dtype=float)
+    x0 = np.zeros(objective.dimension)
     objective(x0)  # the first call compiles the kernels (tens of seconds without a cache): not on NLopt's clock
     cpu = time.process_time()
     try:
@@ -209,9 +208,9 @@ def tip_search(
     budget (a few traced paths per evaluation, ``tip_search_population`` and ``tip_search_evals`` instead of
     the full population and budget: 1-4 s) is given up before the full search would spend its budget on it
     (on front_key, ranks 0-3 were screened out so, each of which had run out the full budget before).
-    Returns the tracker. (Starting the full search from the
-    tips' solution was tried: on front_key rank 7 it took 37323 evaluations against 41720 from x = 0, and
-    it failed on rank 5 as the plain start does; the full search keeps the paper's start.)
+    Returns the tracker. (Starting the full search from the tips' solution was tried: on front_key rank 7 it
+    took 37323 evaluations against 41720 from x = 0, and it failed on rank 5 as the plain start does; the
+    full search keeps the paper's start.)
     """
     tips = design.skeleton[:, -1:, :]
     points = Design(np.concatenate([tips, tips], axis=1), design.keyframes)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import manifold3d as mf
 import numpy as np
 import trimesh
-from scipy import ndimage
+from scipy import ndimage, optimize, spatial
 from skimage import measure
 
 from pg_topopt.mount import MountSpec, add_mount, plate
@@ -106,30 +106,34 @@ def subtract_object(body: mf.Manifold, obj: mf.Manifold, T_flange_object: np.nda
     return mf.Manifold.batch_boolean([body, *copies], mf.OpType.Subtract)
 
 
-def floor_planes(
-    T_base_flange: np.ndarray, floor_z: float, extent: float, tol: float
-) -> list[tuple[np.ndarray, float]]:
-    """(normal, offset) in the flange frame of the floor at each sample, dropping planes that differ from
-    the last kept one by less than ``tol`` m over a body of size ``extent``: ``n·x ≥ offset`` is above."""
-    planes: list[tuple[np.ndarray, float]] = []
-    for t in T_base_flange:
-        n, off = t[2, :3].copy(), float(floor_z - t[2, 3])
-        if planes:
-            n0, o0 = planes[-1]
-            if abs(off - o0) + extent * float(np.linalg.norm(n - n0)) < tol:
-                continue
-        planes.append((n, off))
-    return planes
+def above_floor(
+    T_base_flange: np.ndarray, floor_z: float, margin: float, lo: np.ndarray, hi: np.ndarray
+) -> mf.Manifold:
+    """The convex region of the flange-frame box [lo, hi] that is ``margin`` m above the floor at every
+    pose ``T_base_flange`` (N, 4, 4): the intersection of the box with N half-spaces, one per pose.
+    Empty when no point of the box is above the floor at every pose."""
+    # Half-spaces as A x + b <= 0: the floor at pose t is n·x >= floor_z + margin - t_z, n = row 2 of R.
+    a = np.vstack([-T_base_flange[:, 2, :3], np.eye(3), -np.eye(3)])
+    b = np.concatenate([floor_z + margin - T_base_flange[:, 2, 3], -hi, lo])
+    # Chebyshev centre: the interior point qhull needs, and the test for an empty region.
+    norms = np.linalg.norm(a, axis=1)
+    lp = optimize.linprog(
+        [0, 0, 0, -1], A_ub=np.hstack([a, norms[:, None]]), b_ub=-b, bounds=[(None, None)] * 3 + [(0, None)]
+    )
+    if lp.status != 0 or lp.x[3] <= 1e-9:
+        return mf.Manifold()
+    corners = spatial.HalfspaceIntersection(np.hstack([a, b[:, None]]), lp.x[:3]).intersections
+    return mf.Manifold.hull_points(corners)
 
 
 def cut_floor(body: mf.Manifold, T_base_flange: np.ndarray, floor_z: float, tolerance: float) -> mf.Manifold:
     """``body`` (flange frame) above the floor at every pose, with a margin of ``tolerance`` m: the
-    verification allows no depth below the floor, and designs cut at the floor itself (planes merged within
-    ``tolerance``/4) came out 0.14-0.32 mm below it (toy_293, toy_645, orange at 3 mm voxels)."""
-    lo, hi = np.array(body.bounding_box()[:3]), np.array(body.bounding_box()[3:])
-    for n, off in floor_planes(T_base_flange, floor_z, float(np.linalg.norm(hi - lo)), tolerance / 4):
-        body = body.trim_by_plane(tuple(n), off + tolerance)
-    return body
+    verification allows no depth below the floor, and designs cut at the floor itself came out 0.14-0.32 mm
+    below it (toy_293, toy_645, orange at 3 mm voxels). One boolean with the convex region above every
+    pose: trimming by each pose's plane in turn cost 48 ms a plane, 80 s for orange's 1653 poses."""
+    box = np.array(body.bounding_box())
+    pad = 1e-3 + 1e-3 * float(np.linalg.norm(box[3:] - box[:3]))
+    return body ^ above_floor(T_base_flange, floor_z, tolerance, box[:3] - pad, box[3:] + pad)
 
 
 @dataclass

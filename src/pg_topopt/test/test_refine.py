@@ -27,9 +27,27 @@ def test_the_body_keeps_the_tolerance_above_the_floor_at_every_pose():
     assert lowest_before < -0.01  # it does reach through the floor
     cut = to_trimesh(cut_floor(body, poses, 0.0, tol))
     lowest = [transform_points(t, cut.vertices)[:, 2].min() for t in poses]
-    assert min(lowest) >= tol * 0.75 - 1e-9  # merged planes differ from the kept ones by < tol/4
-    assert min(lowest) <= tol + 1e-3  # and the cut reaches the floor's margin, not far above it
+    assert min(lowest) >= tol - 1e-9
+    assert min(lowest) <= tol + 1e-9  # and the cut reaches the floor's margin, not above it
     assert cut.is_watertight and cut.volume < to_trimesh(body).volume
+
+
+def test_one_cut_by_the_region_above_every_pose_is_the_cut_by_each_pose_in_turn():
+    poses, tol = _poses(12), 0.0005
+    body = mf.Manifold.sphere(0.05, 48).translate((0.0, 0.0, 0.04))
+    one_by_one = body
+    for t in poses:
+        one_by_one = one_by_one.trim_by_plane(tuple(t[2, :3]), tol - t[2, 3])
+    cut = cut_floor(body, poses, 0.0, tol)
+    assert one_by_one.volume() < 0.9 * body.volume()
+    assert abs(cut.volume() - one_by_one.volume()) < 1e-9 * body.volume() + 1e-12
+
+
+def test_a_body_below_the_floor_at_some_pose_is_cut_away_whole():
+    poses = _poses()
+    body = mf.Manifold.cube((0.01, 0.01, 0.01), center=True).translate((0.0, -0.06, 0.04))
+    assert min(transform_points(t, to_trimesh(body).vertices)[:, 2].max() for t in poses) < 0
+    assert cut_floor(body, poses, 0.0, 0.0005).is_empty()
 
 
 def test_a_failed_check_names_its_figures():

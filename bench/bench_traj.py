@@ -63,7 +63,7 @@ def cases(args):
         for obj in args.grasp:
             _, scene, params = entry_setup(entry_by_name(obj))
             t = time.monotonic()
-            found = generate_candidates(scene, params.grasp, FingerModel.from_traj(params.traj))
+            found = generate_candidates(scene, params.grasp, FingerModel.from_params(params.traj, params.topopt))
             print(f"# {obj}: pg_grasp gave {len(found.candidates)} candidates in {time.monotonic() - t:.1f} s")
             yield obj, scene, found.candidates[: args.per_object]
 

@@ -72,7 +72,8 @@ def main(argv: list[str]) -> int:
     try:
         cli_params(args)  # validate the params file and --set before talking to the graph
         request = GenerateGraspCandidates.Request(
-            object=spec_from_args(args), parameters=parameters_msg(request_overrides(args, ("scene", "grasp", "traj")))
+            object=spec_from_args(args),
+            parameters=parameters_msg(request_overrides(args, ("scene", "grasp", "traj", "topopt"))),
         )
     except (ParamError, ValueError) as exc:
         print(f"pg candidates: {exc}", file=sys.stderr)

@@ -4,9 +4,10 @@ A thin adapter: it turns the request into a scene (pg_ros.convert), runs the pur
 (pg_grasp.pipeline) and answers with the ranked candidates, or with a specific error. A bad request never
 takes the node down.
 
-The node also declares the ``traj`` section: the contact filter judges each contact with the finger pg_traj
-will build (``traj.offset``, ``traj.skeleton_floor_clearance``), so the shared params file and a request's
-``traj.*`` overrides reach it as they reach pg_traj.
+The node also declares the ``traj`` and ``topopt`` sections: the contact filter judges each contact with the
+finger pg_traj will build (``traj.offset``, ``traj.skeleton_floor_clearance``) and keeps it out of the bolt
+columns pg_topopt keeps clear (``topopt.bolt_circle_diameter``, ``bolt_head_diameter``, ``voxel``), so the
+shared params file and a request's overrides reach it as they reach those nodes.
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ def candidate_msg(scene, cand) -> GraspCandidate:
 class GraspNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("pg_grasp", **kwargs)
-        self.params: Params = declare_params(self, ("scene", "grasp", "traj"))
+        self.params: Params = declare_params(self, ("scene", "grasp", "traj", "topopt"))
         self.create_service(GenerateGraspCandidates, SERVICE, self.on_request)
         self.get_logger().info(f"serving ~/{SERVICE} (mu={self.params.grasp.mu}, points={self.params.grasp.n_points})")
 
@@ -60,7 +61,7 @@ class GraspNode(Node):
         try:
             params = parameters_from_msg(request.parameters, self.params)
             scene = scene_from_spec(request.object, params)
-            result = generate_candidates(scene, params.grasp, FingerModel.from_traj(params.traj))
+            result = generate_candidates(scene, params.grasp, FingerModel.from_params(params.traj, params.topopt))
         except Exception as exc:  # every failure becomes an answer; the node stays up
             response.error = error_from_exception(exc)
             response.seconds = time.monotonic() - t0

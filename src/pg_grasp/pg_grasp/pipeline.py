@@ -70,7 +70,8 @@ class GraspCandidate:
 class CandidateSet:
     """The ranked candidates (best first, at most ``max_returned``), the counts per step and the timings.
 
-    ``counts``: ``points`` sampled, ``points_above_floor``, ``points_with_tip`` (a finger tip on pg_traj's
+    ``counts``: ``points`` sampled, ``points_above_floor``, ``points_off_bolts`` (outside the bolt columns at the
+    grasp), ``points_with_tip`` (a finger tip on pg_traj's
     collision surface, above the floor), ``points_connected`` (that tip to the FFO), ``sampled``
     (GCs drawn), ``stable``, ``reachable``, ``robust`` (reachable with a partial minimum wrench above
     ``FRAGILE_WRENCH``; the fragile rest are ranked after them, see :mod:`pg_grasp.ranking`), ``returned``.
@@ -103,7 +104,7 @@ def validated_finger(finger: FingerModel) -> FingerModel:
         params_from_dict({"traj": {"offset": finger.offset, "skeleton_floor_clearance": finger.floor_clearance}})
     except ParamError as exc:
         raise PgError(ErrorCode.BAD_PARAMETER, f"finger model: {exc}") from exc
-    for name in ("clearance", "floor_gap", "reach"):
+    for name in ("clearance", "floor_gap", "reach", "bolt_circle", "bolt_keep_out"):
         value = getattr(finger, name)
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
             raise PgError(ErrorCode.BAD_PARAMETER, f"finger model: {name} must be a length ≥ 0 m, got {value!r}")
@@ -164,10 +165,10 @@ def generate_candidates(
     """Ranked GC candidates for ``scene`` (see the module docstring).
 
     ``finger``: the finger the trajectory stage will build (:class:`pg_grasp.sampling.FingerModel`: the
-    collision offset, the floor clearance of its tip and how its path keeps clear, metres); build it with
-    ``FingerModel.from_traj(params.traj)`` from the same request's parameters. A contact is kept only when such
-    a finger can end at it, and finger lengths run to its tips. None: ``FingerModel()``, the defaults of
-    ``Params().traj``.
+    collision offset, the floor clearance of its tip, how its path keeps clear and the bolt columns it keeps
+    out of, metres); build it with ``FingerModel.from_params(params.traj, params.topopt)`` from the same
+    request's parameters. A contact is kept only when such a finger can end at it, and finger lengths run to
+    its tips. None: ``FingerModel()``, the defaults of ``Params().traj`` and ``Params().topopt``.
 
     ``params.n_candidates`` GCs are drawn. With ``params.min_stable`` > 0, further batches of that size are
     drawn (never repeating a triple) while fewer than that many GCs are stable, up to ``params.max_draws`` in
@@ -200,19 +201,26 @@ def generate_candidates(
 
     steps.start("sampling")
     samples = sample_surface(mesh, p.n_points, rng_points)
-    masks = contact_filter(samples, mesh, scene.floor_z, p.contact_floor_clearance, finger, field_ffo)
+    masks = contact_filter(
+        samples, mesh, scene.floor_z, p.contact_floor_clearance, finger, field_ffo, scene.T_base_flange
+    )
     points = samples.subset(masks.connected)
     tips = masks.tips[masks.connected]
-    n_above, n_tipped = int(masks.above_floor.sum()), int(masks.tipped.sum())
+    n_above, n_off, n_tipped = (int(m.sum()) for m in (masks.above_floor, masks.off_bolts, masks.tipped))
     counts.update(
-        points=len(samples), points_above_floor=n_above, points_with_tip=n_tipped, points_connected=len(points)
+        points=len(samples),
+        points_above_floor=n_above,
+        points_off_bolts=n_off,
+        points_with_tip=n_tipped,
+        points_connected=len(points),
     )
     if len(points) < 3:
         counts.update(sampled=0, stable=0, reachable=0)
         raise PgError(
             ErrorCode.NO_STABLE_CANDIDATE,
             f"only {len(points)} of {len(samples)} surface points can be contacts ({n_above} lie "
-            f"{p.contact_floor_clearance} m above the floor, {n_tipped} of those have a finger tip on the "
+            f"{p.contact_floor_clearance} m above the floor, {n_off} of those lie {finger.bolt_keep_out:.4f} m off the "
+            f"flange's bolt axes, {n_tipped} of those have a finger tip on the "
             f"{finger.offset} m offset surface {finger.floor_clearance} m above the floor, {len(points)} of those "
             f"tips are joined to the flange keeping {finger.offset + finger.clearance:.4f} m from the object): "
             f"no GC of 3 points; {_counts_text(counts)}",

@@ -23,8 +23,9 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
+from pg_core.flange import in_bolt_columns
 from pg_core.freespace import SKELETON_CLEARANCE, SKELETON_VOXEL, FreeSpace, SourceField
-from pg_core.params import TrajParams
+from pg_core.params import TopoptParams, TrajParams
 
 # pg_traj's skeleton grid (pg_core.freespace SKELETON_VOXEL, SKELETON_CLEARANCE), m: 2 mm voxels keeping 1 mm
 # from its offset surface, which FreeSpace raises to half a voxel diagonal (sqrt(3) mm). Its voxel centres lie
@@ -54,6 +55,15 @@ TIP_TOLERANCE = 0.02
 RAY_START = 1e-5
 
 _TRAJ = TrajParams()
+_TOPOPT = TopoptParams()
+
+
+def bolt_keep_out_radius(topopt: TopoptParams) -> float:
+    """Radius (m) about each bolt axis where no contact can be held: pg_topopt keeps the head's column clear
+    (grown by half a voxel in its design grid) and needs the contact's own voxel in the design, so a contact
+    must lie a voxel outside the head's radius (toy_416 at paper settings: a contact 3.4 mm from a bolt axis
+    lost its pad to the column and the design failed touches_contacts by 2.17 mm)."""
+    return float(topopt.bolt_head_diameter) / 2.0 + float(topopt.voxel)
 
 
 @dataclass(frozen=True)
@@ -66,7 +76,9 @@ class FingerModel:
     keeps ``clearance`` from the offset surface (``offset + clearance`` from the object) and runs through free
     room at least ``floor_gap`` above ``floor_clearance``; its straight end, from that free room to the tip,
     reaches ``reach`` past the deepest that the free room around the offset surface can begin (:meth:`end_reach`).
-    The defaults of the last three are those of pg_traj's skeleton grid.
+    The defaults of those three are those of pg_traj's skeleton grid. ``bolt_circle`` (diameter) and
+    ``bolt_keep_out`` (radius, 0: none): the flange's bolt axes, around which pg_topopt's body is kept clear, so
+    that no contact can lie within ``bolt_keep_out`` of one (tool0 at the grasp, :func:`bolt_keep_out_radius`).
     """
 
     offset: float = _TRAJ.offset
@@ -74,11 +86,19 @@ class FingerModel:
     clearance: float = SKELETON_PATH_CLEARANCE
     floor_gap: float = SKELETON_FLOOR_GAP
     reach: float = SKELETON_REACH
+    bolt_circle: float = _TOPOPT.bolt_circle_diameter
+    bolt_keep_out: float = bolt_keep_out_radius(_TOPOPT)
 
     @classmethod
-    def from_traj(cls, traj: TrajParams) -> FingerModel:
-        """The model for the trajectory parameters ``traj`` (its offset and skeleton floor clearance)."""
-        return cls(offset=float(traj.offset), floor_clearance=float(traj.skeleton_floor_clearance))
+    def from_params(cls, traj: TrajParams, topopt: TopoptParams) -> FingerModel:
+        """The model for the trajectory parameters ``traj`` (its offset and skeleton floor clearance) and the
+        topology parameters ``topopt`` (the bolt pattern and voxel)."""
+        return cls(
+            offset=float(traj.offset),
+            floor_clearance=float(traj.skeleton_floor_clearance),
+            bolt_circle=float(topopt.bolt_circle_diameter),
+            bolt_keep_out=bolt_keep_out_radius(topopt),
+        )
 
     def end_reach(self, space: FreeSpace) -> float:
         """Longest straight end (m) of a path of ``space`` (built by :meth:`free_space`) to a tip: ``reach``
@@ -218,13 +238,16 @@ def joined(field: SourceField, points: np.ndarray, reach: float, normals: np.nda
 class ContactMasks:
     """Nested masks (N,) of the sampled points that may be contacts; each implies the one before.
 
-    ``above_floor``: the point lies the contact floor clearance above the floor. ``tipped``: a finger tip on the
+    ``above_floor``: the point lies the contact floor clearance above the floor. ``off_bolts``: and outside the
+    bolt columns (:attr:`FingerModel.bolt_keep_out`; all of ``above_floor`` when no flange pose is given).
+    ``tipped``: a finger tip on the
     offset surface along its normal exists (:func:`finger_tips`) and lies the finger model's
     ``floor_clearance`` above the floor. ``connected``: a path of the skeleton's free space joins the flange
     origin to that tip. ``tips`` (N, 3): the tips, base frame.
     """
 
     above_floor: np.ndarray
+    off_bolts: np.ndarray
     tipped: np.ndarray
     connected: np.ndarray
     tips: np.ndarray
@@ -237,24 +260,30 @@ def contact_filter(
     floor_clearance: float,
     finger: FingerModel,
     field: SourceField | None,
+    T_base_flange: np.ndarray | None = None,
 ) -> ContactMasks:
     """Which of ``samples`` (on ``mesh``, base frame) the finger pg_traj builds can end at.
 
     ``floor_z``: the floor plane's height (m, base frame); ``floor_clearance`` (m): the least height of a
     contact above it. ``field``: paths from the flange origin through ``finger.free_space(...)``; the
-    ``connected`` step is skipped (equal to ``tipped``) when it is None.
+    ``connected`` step is skipped (equal to ``tipped``) when it is None. ``T_base_flange`` (4, 4): the flange at
+    the grasp, for the bolt columns (skipped when None).
     """
     points = samples.points
     above = points[:, 2] >= floor_z + floor_clearance
+    off_bolts = above.copy()
+    if T_base_flange is not None and finger.bolt_keep_out > 0.0:
+        local = (points - T_base_flange[:3, 3]) @ T_base_flange[:3, :3]
+        off_bolts &= ~in_bolt_columns(local, finger.bolt_circle, finger.bolt_keep_out)
     tips = points + finger.offset * samples.normals
-    tipped = above.copy()
-    if above.any():
-        tips[above], found = finger_tips(mesh, points[above], samples.normals[above], finger.offset)
-        tipped[above] = found & (tips[above, 2] >= floor_z + finger.floor_clearance)
+    tipped = off_bolts.copy()
+    if off_bolts.any():
+        tips[off_bolts], found = finger_tips(mesh, points[off_bolts], samples.normals[off_bolts], finger.offset)
+        tipped[off_bolts] = found & (tips[off_bolts, 2] >= floor_z + finger.floor_clearance)
     connected = tipped.copy()
     if field is not None and tipped.any():
         connected[tipped] = joined(field, tips[tipped], finger.end_reach(field.space), samples.normals[tipped])
-    return ContactMasks(above, tipped, connected, tips)
+    return ContactMasks(above, off_bolts, tipped, connected, tips)
 
 
 class TripleSampler:

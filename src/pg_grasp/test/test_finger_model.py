@@ -15,7 +15,7 @@ from grasp_shapes import table
 
 from pg_core.errors import ErrorCode, PgError
 from pg_core.freespace import FreeSpace
-from pg_core.params import Params, TrajParams
+from pg_core.params import Params, TopoptParams, TrajParams
 from pg_core.scene import make_scene
 from pg_core.transforms import invert, transform_points
 from pg_grasp.pipeline import PATH_MARGIN, generate_candidates
@@ -51,8 +51,13 @@ def _underside(scene, points, normals):
 def test_defaults_follow_the_trajectory_parameters():
     traj = TrajParams()
     assert FingerModel().offset == traj.offset and FingerModel().floor_clearance == traj.skeleton_floor_clearance
-    other = FingerModel.from_traj(dataclasses.replace(traj, offset=0.004, skeleton_floor_clearance=0.02))
+    topopt = TopoptParams()
+    other = FingerModel.from_params(
+        dataclasses.replace(traj, offset=0.004, skeleton_floor_clearance=0.02), dataclasses.replace(topopt, voxel=0.003)
+    )
     assert (other.offset, other.floor_clearance) == (0.004, 0.02)
+    assert FingerModel().bolt_keep_out == pytest.approx(topopt.bolt_head_diameter / 2 + topopt.voxel)
+    assert other.bolt_keep_out == pytest.approx(topopt.bolt_head_diameter / 2 + 0.003)
     assert other.clearance == FingerModel().clearance and other.reach == SKELETON_REACH
     # pg_traj's 2 mm grid: sqrt(3) mm clearance, lowest free layer 3 mm up.
     assert FingerModel().clearance == pytest.approx(np.sqrt(3) * 1e-3)
@@ -184,3 +189,29 @@ def test_no_contact_left_names_the_finger_checks(high):
         generate_candidates(high, SMALL, dataclasses.replace(FingerModel(), floor_clearance=0.05))
     assert err.value.code == ErrorCode.NO_STABLE_CANDIDATE
     assert "points_with_tip 0" in err.value.message and "finger tip" in err.value.message
+
+
+def test_no_contact_is_kept_in_a_bolt_column():
+    """A wall standing across the tool axis in front of the flange: the points in front of the bolt heads (within
+    a voxel of the head's radius, where pg_topopt keeps the body clear) are dropped, the rest of the wall kept."""
+    from pg_core.flange import bolt_centres
+
+    scene = make_scene(trimesh.creation.box((0.12, 0.01, 0.12)), Params().scene)
+    samples = sample_surface(scene.mesh, 4000, np.random.default_rng(3))
+    finger = FingerModel()
+    masks = contact_filter(samples, scene.mesh, scene.floor_z, 0.01, finger, None, scene.T_base_flange)
+    local = transform_points(invert(scene.T_base_flange), samples.points)
+    axis = np.linalg.norm(local[:, None, :2] - bolt_centres(finger.bolt_circle)[None], axis=2).min(axis=1)
+    assert not masks.off_bolts[axis < finger.bolt_keep_out].any()
+    assert (axis < finger.bolt_keep_out).sum() > 20
+    assert masks.off_bolts[masks.above_floor & (axis >= finger.bolt_keep_out)].all()
+    assert not (masks.tipped & ~masks.off_bolts).any()
+    # pg_topopt's column (its design grid's forced void, grown by half a voxel) holds every dropped point's voxel
+    # centre within half a voxel: none of the points kept is in it.
+    from pg_topopt.mount import MountSpec, clearance_mask
+
+    voxel = Params().topopt.voxel
+    spec = MountSpec.from_params(Params().topopt)
+    kept = local[masks.off_bolts]
+    near_kept = kept[None] + voxel / 2 * np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0]])[:, None]
+    assert not clearance_mask(near_kept.reshape(-1, 3), spec, grow=voxel / 2).any()

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import manifold3d as mf
 import numpy as np
 
+from pg_core.flange import bolt_centres
+
 SEGMENTS = 64  # facets around each circle: 0.1 mm chord error on the plate rim
 _EPS = 0.001  # m: cutters reach past the faces they cut so that no sliver remains
 
@@ -42,8 +44,7 @@ class MountSpec:
 
     def bolt_centres(self) -> np.ndarray:
         """(4, 2) x, y of the bolt holes."""
-        a = np.radians(45.0 + 90.0 * np.arange(4))
-        return 0.5 * self.bolt_circle * np.stack([np.cos(a), np.sin(a)], axis=1)
+        return bolt_centres(self.bolt_circle)
 
     def dowel_centre(self) -> np.ndarray:
         return np.array([0.0, 0.5 * self.bolt_circle])

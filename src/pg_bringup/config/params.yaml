@@ -12,7 +12,8 @@
     grasp:
       mu: 0.5  # 1 [0.0, 5.0]: base Coulomb friction coefficient
       cone_sides: 8  # 1 [3, 64]: sides of the polyhedral friction cone
-      n_points: 1000  # 1 [3, 100000]: surface points sampled
+      n_points: 1000  # 1 [3, 100000]: surface points per batch; batches are drawn until this many pass
+      point_batches: 10  # 1 [1, 1000]: most batches of n_points drawn until n_points pass the contact filter
       n_candidates: 3000  # 1 [1, 1000000]: random 3-point GCs drawn per batch
       min_stable: 30  # 1 [0, 1000000]: draw more batches while fewer GCs are stable (0: one)
       max_draws: 300000  # 1 [0, 100000000]: most GCs drawn in all when collecting stable ones

@@ -60,7 +60,8 @@ class GraspParams:
 
     mu: float = _p(0.5, "1", 0.0, 5.0, "base Coulomb friction coefficient")
     cone_sides: int = _p(8, "1", 3, 64, "sides of the polyhedral friction cone")
-    n_points: int = _p(1000, "1", 3, 100000, "surface points sampled")
+    n_points: int = _p(1000, "1", 3, 100000, "surface points per batch; batches are drawn until this many pass")
+    point_batches: int = _p(10, "1", 1, 1000, "most batches of n_points drawn until n_points pass the contact filter")
     n_candidates: int = _p(3000, "1", 1, 1000000, "random 3-point GCs drawn per batch")
     min_stable: int = _p(30, "1", 0, 1000000, "draw more batches while fewer GCs are stable (0: one)")
     max_draws: int = _p(300000, "1", 0, 100000000, "most GCs drawn in all when collecting stable ones")

@@ -21,13 +21,22 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+import trimesh
 
 from pg_core.errors import ErrorCode, PgError
+from pg_core.freespace import SourceField
 from pg_core.params import GraspParams, ParamError, params_from_dict
 from pg_core.scene import Scene
 from pg_grasp.ranking import finger_lengths, rank_candidates
 from pg_grasp.reachability import reachability
-from pg_grasp.sampling import FingerModel, TripleSampler, contact_filter, sample_surface
+from pg_grasp.sampling import (
+    ContactMasks,
+    FingerModel,
+    SurfacePoints,
+    TripleSampler,
+    contact_filter,
+    sample_surface,
+)
 from pg_grasp.stability import (
     contact_forces,
     contact_wrenches,
@@ -93,6 +102,38 @@ def validated(params: GraspParams) -> GraspParams:
         return params_from_dict({"grasp": dataclasses.asdict(params)}).grasp
     except ParamError as exc:
         raise PgError(ErrorCode.BAD_PARAMETER, str(exc)) from exc
+
+
+def _contact_points(
+    mesh: trimesh.Trimesh,
+    scene: Scene,
+    p: GraspParams,
+    finger: FingerModel,
+    field: SourceField,
+    rng: np.random.Generator,
+) -> tuple[SurfacePoints, ContactMasks]:
+    """Surface points and their filter masks, drawn in batches of ``p.n_points`` until that many pass the
+    contact filter or ``p.point_batches`` batches are drawn (the authors' "draw seeds in batches until enough
+    survive": one batch leaves 55-80 % of its points on the evaluation set, and objects whose contacts are in
+    a cavity need the ones a single batch misses)."""
+    parts: list[tuple[SurfacePoints, ContactMasks]] = []
+    kept = 0
+    for _ in range(p.point_batches):
+        batch = sample_surface(mesh, p.n_points, rng)
+        masks = contact_filter(
+            batch, mesh, scene.floor_z, p.contact_floor_clearance, finger, field, scene.T_base_flange
+        )
+        parts.append((batch, masks))
+        kept += int(masks.connected.sum())
+        if kept >= p.n_points:
+            break
+    samples = SurfacePoints(
+        *(np.concatenate([getattr(b, k) for b, _ in parts]) for k in ("points", "normals", "faces"))
+    )
+    masks = ContactMasks(
+        *(np.concatenate([getattr(m, f.name) for _, m in parts]) for f in dataclasses.fields(ContactMasks))
+    )
+    return samples, masks
 
 
 def validated_finger(finger: FingerModel) -> FingerModel:
@@ -200,10 +241,7 @@ def generate_candidates(
     steps.done()
 
     steps.start("sampling")
-    samples = sample_surface(mesh, p.n_points, rng_points)
-    masks = contact_filter(
-        samples, mesh, scene.floor_z, p.contact_floor_clearance, finger, field_ffo, scene.T_base_flange
-    )
+    samples, masks = _contact_points(mesh, scene, p, finger, field_ffo, rng_points)
     points = samples.subset(masks.connected)
     tips = masks.tips[masks.connected]
     n_above, n_off, n_tipped = (int(m.sum()) for m in (masks.above_floor, masks.off_bolts, masks.tipped))

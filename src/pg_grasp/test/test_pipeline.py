@@ -27,7 +27,10 @@ def t_result(t_scene):
 
 def test_ranked_candidates_with_consistent_counts(t_scene, t_result):
     c = t_result.counts
-    assert c["points"] == 400 >= c["points_above_floor"] >= c["points_connected"] > 3
+    assert c["points"] >= c["points_above_floor"] >= c["points_off_bolts"] >= c["points_with_tip"]
+    assert c["points_with_tip"] >= c["points_connected"] > 3
+    # Batches of 400 until 400 pass the filter (or point_batches are drawn): the last batch made it.
+    assert c["points"] % 400 == 0 and c["points_connected"] >= 400 > c["points_connected"] * (1 - 400 / c["points"])
     assert c["sampled"] == 3000 >= c["stable"] >= c["reachable"] >= c["robust"]
     assert c["reachable"] > 0 and c["returned"] == len(t_result.candidates) == min(c["reachable"], SMALL.max_returned)
     cands = t_result.candidates
@@ -39,6 +42,13 @@ def test_ranked_candidates_with_consistent_counts(t_scene, t_result):
         assert np.all(np.diff(lengths) >= 0)
     assert set(t_result.timing_s) >= {"freespace", "sampling", "stability", "reachability", "ranking", "total"}
     assert t_result.timing_s["total"] >= sum(v for k, v in t_result.timing_s.items() if k != "total") - 1e-9
+
+
+def test_points_are_drawn_in_batches_until_enough_pass(t_scene):
+    one = generate_candidates(t_scene, dataclasses.replace(SMALL, point_batches=1)).counts
+    assert one["points"] == 400 > one["points_connected"]
+    capped = generate_candidates(t_scene, dataclasses.replace(SMALL, point_batches=2, n_points=2000))
+    assert capped.counts["points"] == 4000 > capped.counts["points_connected"]  # the cap holds: 2 batches at most
 
 
 def test_candidates_are_on_the_surface_above_the_floor_and_in_equilibrium(t_scene, t_result):

@@ -127,13 +127,11 @@ def _contact_points(
         kept += int(masks.connected.sum())
         if kept >= p.n_points:
             break
-    samples = SurfacePoints(
-        *(np.concatenate([getattr(b, k) for b, _ in parts]) for k in ("points", "normals", "faces"))
-    )
-    masks = ContactMasks(
-        *(np.concatenate([getattr(m, f.name) for _, m in parts]) for f in dataclasses.fields(ContactMasks))
-    )
-    return samples, masks
+
+    def joined(kind: type, i: int):
+        return kind(*(np.concatenate([getattr(part[i], f.name) for part in parts]) for f in dataclasses.fields(kind)))
+
+    return joined(SurfacePoints, 0), joined(ContactMasks, 1)
 
 
 def validated_finger(finger: FingerModel) -> FingerModel:

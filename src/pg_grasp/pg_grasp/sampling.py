@@ -26,6 +26,7 @@ from scipy.spatial import cKDTree
 from pg_core.flange import in_bolt_columns
 from pg_core.freespace import SKELETON_CLEARANCE, SKELETON_VOXEL, FreeSpace, SourceField
 from pg_core.params import TopoptParams, TrajParams
+from pg_core.transforms import invert, transform_points
 
 # pg_traj's skeleton grid (pg_core.freespace SKELETON_VOXEL, SKELETON_CLEARANCE), m: 2 mm voxels keeping 1 mm
 # from its offset surface, which FreeSpace raises to half a voxel diagonal (sqrt(3) mm). Its voxel centres lie
@@ -273,7 +274,7 @@ def contact_filter(
     above = points[:, 2] >= floor_z + floor_clearance
     off_bolts = above.copy()
     if T_base_flange is not None and finger.bolt_keep_out > 0.0:
-        local = (points - T_base_flange[:3, 3]) @ T_base_flange[:3, :3]
+        local = transform_points(invert(T_base_flange), points)
         off_bolts &= ~in_bolt_columns(local, finger.bolt_circle, finger.bolt_keep_out)
     tips = points + finger.offset * samples.normals
     tipped = off_bolts.copy()

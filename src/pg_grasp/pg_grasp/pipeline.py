@@ -81,8 +81,9 @@ class CandidateSet:
 
     ``counts``: ``points`` sampled, ``points_above_floor``, ``points_off_bolts`` (outside the bolt columns at the
     grasp), ``points_with_tip`` (a finger tip on pg_traj's
-    collision surface, above the floor), ``points_connected`` (that tip to the FFO), ``sampled``
-    (GCs drawn), ``stable``, ``reachable``, ``robust`` (reachable with a partial minimum wrench above
+    collision surface, above the floor), ``points_connected`` (that tip to the FFO), ``points_supporting`` (of
+    those, on a surface facing down: a GC needs one), ``sampled`` (GCs drawn, each with a supporting point),
+    ``stable``, ``reachable``, ``robust`` (reachable with a partial minimum wrench above
     ``FRAGILE_WRENCH``; the fragile rest are ranked after them, see :mod:`pg_grasp.ranking`), ``returned``.
     ``timing_s``: seconds per step and ``total``. ``info``: the derived settings used (``torque_scale`` m,
     ``path_voxel`` m, ``center_mass`` base frame, ``finger``: the finger model's fields, m).
@@ -143,7 +144,7 @@ def validated_finger(finger: FingerModel) -> FingerModel:
         params_from_dict({"traj": {"offset": finger.offset, "skeleton_floor_clearance": finger.floor_clearance}})
     except ParamError as exc:
         raise PgError(ErrorCode.BAD_PARAMETER, f"finger model: {exc}") from exc
-    for name in ("clearance", "floor_gap", "reach", "bolt_circle", "bolt_keep_out"):
+    for name in ("clearance", "floor_gap", "bolt_circle", "bolt_keep_out"):
         value = getattr(finger, name)
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
             raise PgError(ErrorCode.BAD_PARAMETER, f"finger model: {name} must be a length ≥ 0 m, got {value!r}")
@@ -266,12 +267,23 @@ def generate_candidates(
     steps.start("stability")
     torque_scale = p.torque_scale if p.torque_scale > 0 else bounding_radius(mesh.vertices, com)
     target = gravity_target(g)
-    sampler = TripleSampler(len(points), rng_triples)
+    # Only a contact whose surface faces along gravity can push the object up (the others have no friction,
+    # see pg_grasp.stability): a triple without one is never stable, so none is drawn.
+    support = points.normals @ g > 0.0
+    counts["points_supporting"] = int(support.sum())
+    if not support.any():
+        counts.update(sampled=0, stable=0, reachable=0)
+        raise PgError(
+            ErrorCode.NO_STABLE_CANDIDATE,
+            f"no GC is stable under gravity: none of the {len(points)} contact points lies on a surface facing "
+            f"down, the only ones that can carry the weight (sides and tops have no friction); {_counts_text(counts)}",
+        )
+    sampler = TripleSampler(len(points), rng_triples, support)
     budget = max(max_draws, p.n_candidates)
     found: list[np.ndarray] = []
     while sampler.drawn < budget:
         batch = sampler.draw(min(p.n_candidates, budget - sampler.drawn))
-        if len(batch) == 0:  # every triple of the points has been drawn
+        if len(batch) == 0:  # every triple of the points (with a supporting one) has been drawn
             break
         w = contact_wrenches(points.points[batch], points.normals[batch], com, p.mu, g, p.cone_sides, torque_scale)
         found.append(batch[steps.chunked(lambda s, w=w: stable_mask(w[s], target)[0], len(batch)).astype(bool)])

@@ -31,19 +31,17 @@ from pg_core.transforms import invert, transform_points
 # pg_traj's skeleton grid (pg_core.freespace SKELETON_VOXEL, SKELETON_CLEARANCE), m: 2 mm voxels keeping 1 mm
 # from its offset surface, which FreeSpace raises to half a voxel diagonal (sqrt(3) mm). Its voxel centres lie
 # (k + 1/2) voxels above its raised floor, so the lowest free ones, the first at or above that clearance, are
-# 3 mm above it. FreeSpace blocks the voxels whose centre lies within a band (the clearance + a voxel's
-# quantisation, half its diagonal + the quarter-voxel sample spacing) of a voxel holding the surface: the free
-# room begins at most band + quantisation from the surface (6.19 mm there). It joins a tip to the free voxels
-# up to band + 2 voxels, looked up in a stencil centred on the tip's voxel, so only those within band + 2
-# voxels - half a diagonal (6.23 mm) are sure to be in it wherever the tip lies: SKELETON_REACH, 0.04 mm past
-# the deepest the free room can begin. pg_grasp's grid has its own voxel: :meth:`FingerModel.end_reach` keeps
-# that margin past its own deepest band. Of 4995 points sampled on toy_103, bowl, top_key, bunny and mug, 4
-# pass here and fail in pg_traj (11 with the full 2 voxels, which would turn away 132 fewer of the 3853 that
-# pg_traj joins); the former filter passed 110 that fail there.
-_QUANTISATION = math.sqrt(3.0) / 2.0 + 0.25  # per voxel edge: half a diagonal + the sample spacing
+# 3 mm above it. pg_traj joins a tip to the free voxels within its FreeSpace reach (the blocked band + 2 voxels,
+# 7.96 mm there). pg_grasp's grid has its own voxel and its free room begins at another depth: on a flat face up
+# to half a voxel (the surface voxel's centre) plus a voxel (the lattice step) past the band, so the end
+# segment of :meth:`FingerModel.end_reach` runs to the full reach of pg_grasp's grid from the surface (less the
+# offset: the tip lies that far out), which on a 2 mm grid is pg_traj's own. Of 4518 points with a tip sampled
+# on front_key, toy_103, bowl, top_key, bunny and mug (1000 each, seed 7), pg_traj joins 4377; this filter
+# joins 7 of the others and turns away 117 of those (100 on toy_103). The former end, half a voxel diagonal and
+# the sample spacing past the band, turned away 373 (140 of 756 on front_key: its tunnel ceiling, whose free
+# room there begins 7.8 mm down, 0.07 mm past that end) and joined 1 of the others.
 SKELETON_PATH_CLEARANCE = max(SKELETON_CLEARANCE, math.sqrt(3.0) / 2.0 * SKELETON_VOXEL)
 SKELETON_FLOOR_GAP = (math.ceil(SKELETON_PATH_CLEARANCE / SKELETON_VOXEL - 0.5) + 0.5) * SKELETON_VOXEL
-SKELETON_REACH = (2.0 - math.sqrt(3.0) - _QUANTISATION + math.sqrt(3.0) / 2.0) * SKELETON_VOXEL
 # pg_traj's tip is the first crossing of its offset surface walking out from the contact along the normal. Here
 # the walk tries these multiples of the offset and takes the first point at least (1 - TIP_TOLERANCE) * offset
 # from the object; past 4 offsets (pg_traj's own limit, less its mesh-size allowance) the contact has no tip:
@@ -75,18 +73,17 @@ class FingerModel:
     on the offset surface, along the contact's normal (:func:`finger_tips`). ``floor_clearance``: height above
     the floor that the tip keeps (``traj.skeleton_floor_clearance``). The skeleton's path from the flange origin
     keeps ``clearance`` from the offset surface (``offset + clearance`` from the object) and runs through free
-    room at least ``floor_gap`` above ``floor_clearance``; its straight end, from that free room to the tip,
-    reaches ``reach`` past the deepest that the free room around the offset surface can begin (:meth:`end_reach`).
-    The defaults of those three are those of pg_traj's skeleton grid. ``bolt_circle`` (diameter) and
-    ``bolt_keep_out`` (radius, 0: none): the flange's bolt axes, around which pg_topopt's body is kept clear, so
-    that no contact can lie within ``bolt_keep_out`` of one (tool0 at the grasp, :func:`bolt_keep_out_radius`).
+    room at least ``floor_gap`` above ``floor_clearance``; its straight end, from that free room to the tip, is
+    at most :meth:`end_reach` long. The defaults of those two are those of pg_traj's skeleton grid.
+    ``bolt_circle`` (diameter) and ``bolt_keep_out`` (radius, 0: none): the flange's bolt axes, around which
+    pg_topopt's body is kept clear, so that no contact can lie within ``bolt_keep_out`` of one (tool0 at the
+    grasp, :func:`bolt_keep_out_radius`).
     """
 
     offset: float = _TRAJ.offset
     floor_clearance: float = _TRAJ.skeleton_floor_clearance
     clearance: float = SKELETON_PATH_CLEARANCE
     floor_gap: float = SKELETON_FLOOR_GAP
-    reach: float = SKELETON_REACH
     bolt_circle: float = _TOPOPT.bolt_circle_diameter
     bolt_keep_out: float = bolt_keep_out_radius(_TOPOPT)
 
@@ -102,10 +99,10 @@ class FingerModel:
         )
 
     def end_reach(self, space: FreeSpace) -> float:
-        """Longest straight end (m) of a path of ``space`` (built by :meth:`free_space`) to a tip: ``reach``
-        past the deepest that the free room of ``space`` can begin, less the offset (the tip lies that far out)."""
-        band = space.reach - 2.0 * space.voxel  # FreeSpace's reach is its blocked band + 2 voxels
-        return max(band + _QUANTISATION * space.voxel - self.offset + self.reach, 0.0)
+        """Longest straight end (m) of a path of ``space`` (built by :meth:`free_space`) to a tip: the space's
+        reach, within which a free voxel lies of any exposed surface point, less the offset (the tip lies that
+        far out)."""
+        return max(space.reach - self.offset, 0.0)
 
     def free_space(
         self, mesh: trimesh.Trimesh, floor_z: float, voxel: float, margin: float, include: np.ndarray
@@ -289,34 +286,60 @@ def contact_filter(
 
 class TripleSampler:
     """Draws distinct triples of distinct point indices in [0, n_points), uniformly at random, batch after
-    batch, never repeating a triple (as a set) across batches."""
+    batch, never repeating a triple (as a set) across batches.
 
-    def __init__(self, n_points: int, rng: np.random.Generator) -> None:
+    ``support`` (n_points,) bool: draw only triples holding at least one of these indices, uniformly among
+    them (the pipeline passes the points whose surface faces along gravity: a GC without one cannot be
+    stable, see :mod:`pg_grasp.stability`, so the triples it draws are the stable candidates of uniform
+    draws with the hopeless ones skipped). None: every triple.
+    """
+
+    def __init__(self, n_points: int, rng: np.random.Generator, support: np.ndarray | None = None) -> None:
         self.n_points = n_points
         self.rng = rng
-        self.total = math.comb(n_points, 3)
+        self.support = None if support is None else np.asarray(support, dtype=bool).reshape(n_points)
+        unsupported = 0 if self.support is None else n_points - int(self.support.sum())
+        self.total = math.comb(n_points, 3) - math.comb(unsupported, 3)
         self._seen: set[tuple[int, int, int]] = set()
 
     @property
     def drawn(self) -> int:
         return len(self._seen)
 
+    def _every(self) -> np.ndarray:
+        """(total, 3) every triple that may be drawn, each sorted: those with k = 1, 2, 3 supporting indices."""
+        if self.support is None:
+            return _combinations(np.arange(self.n_points), 3)
+        sup, uns = np.flatnonzero(self.support), np.flatnonzero(~self.support)
+        parts = []
+        for k in (1, 2, 3):
+            a, b = _combinations(sup, k), _combinations(uns, 3 - k)
+            parts.append(np.concatenate([np.repeat(a, len(b), axis=0), np.tile(b, (len(a), 1))], axis=1))
+        return np.sort(np.concatenate(parts), axis=1)
+
+    def _keep(self, rows: np.ndarray) -> np.ndarray:
+        return rows if self.support is None else rows[self.support[rows].any(axis=1)]
+
     def draw(self, m: int) -> np.ndarray:
         """(m', 3) int: the next ``m`` new triples in draw order (fewer when the triples run out)."""
         left = self.total - len(self._seen)
         if m >= left:
-            every = np.array(list(itertools.combinations(range(self.n_points), 3)), dtype=np.int64).reshape(-1, 3)
+            every = self._every()
             fresh = np.array([tuple(t) not in self._seen for t in every.tolist()], dtype=bool)
             out = every[fresh][self.rng.permutation(int(fresh.sum()))]
             self._seen.update(map(tuple, out.tolist()))
             return out
+        # Uniform triples, those without a supporting index rejected: each kept triple is equally likely.
+        extra = 1.0 if self.support is None else 1.2 * math.comb(self.n_points, 3) / self.total
         out: list[np.ndarray] = []
         while len(out) < m:
-            for row in _ordered_distinct(self.n_points, m - len(out), self.rng):
+            for row in self._keep(_ordered_distinct(self.n_points, math.ceil(extra * (m - len(out))), self.rng)):
                 key = tuple(sorted(int(x) for x in row))
                 if key not in self._seen:
                     self._seen.add(key)
                     out.append(row)
+                    if len(out) == m:
+                        break
         return np.array(out, dtype=np.int64).reshape(-1, 3)
 
 
@@ -326,6 +349,13 @@ def draw_triples(n_points: int, n_triples: int, rng: np.random.Generator) -> np.
     M = ``n_triples``, or every triple (shuffled) when fewer exist.
     """
     return TripleSampler(n_points, rng).draw(n_triples)
+
+
+def _combinations(items: np.ndarray, k: int) -> np.ndarray:
+    """(C(len(items), k), k) int: the k-subsets of ``items`` in lexicographic order (one empty row for k = 0)."""
+    if k == 0:
+        return np.zeros((1, 0), dtype=np.int64)
+    return np.array(list(itertools.combinations(items.tolist(), k)), dtype=np.int64).reshape(-1, k)
 
 
 def _ordered_distinct(n: int, m: int, rng: np.random.Generator) -> np.ndarray:

@@ -20,7 +20,6 @@ from pg_core.scene import make_scene
 from pg_core.transforms import invert, transform_points
 from pg_grasp.pipeline import PATH_MARGIN, generate_candidates
 from pg_grasp.sampling import (
-    SKELETON_REACH,
     FingerModel,
     contact_filter,
     finger_tips,
@@ -58,18 +57,19 @@ def test_defaults_follow_the_trajectory_parameters():
     assert (other.offset, other.floor_clearance) == (0.004, 0.02)
     assert FingerModel().bolt_keep_out == pytest.approx(topopt.bolt_head_diameter / 2 + topopt.voxel)
     assert other.bolt_keep_out == pytest.approx(topopt.bolt_head_diameter / 2 + 0.003)
-    assert other.clearance == FingerModel().clearance and other.reach == SKELETON_REACH
+    assert other.clearance == FingerModel().clearance
     # pg_traj's 2 mm grid: sqrt(3) mm clearance, lowest free layer 3 mm up.
     assert FingerModel().clearance == pytest.approx(np.sqrt(3) * 1e-3)
     assert FingerModel().floor_gap == pytest.approx(0.003)
-    # On a grid of pg_traj's 2 mm voxels the end reaches as far as pg_traj's is sure to, 6.23 mm from the tip:
-    # its reach, 7.96 mm, less half a voxel diagonal; finer grids block less deep and reach less far.
+    # On a grid of pg_traj's 2 mm voxels the end reaches as far as pg_traj joins a tip, 7.96 mm: its band
+    # (sqrt(3) mm + half a diagonal + a quarter voxel from its offset surface) + 2 voxels; finer grids block
+    # less deep and reach less far.
     box = trimesh.creation.box((0.02, 0.02, 0.02))
     reach = [
         FingerModel().end_reach(FingerModel().free_space(box, -0.05, voxel, 0.01, np.zeros((1, 3))))
         for voxel in (0.001, 0.002, 0.003)
     ]
-    assert reach[1] == pytest.approx(0.0079641 - 0.0017321, abs=1e-6)
+    assert reach[1] == pytest.approx(2 * np.sqrt(3) * 1e-3 + 0.0005 + 0.004, abs=1e-6)
     assert reach[0] < reach[1] < reach[2]
 
 
@@ -174,7 +174,7 @@ def test_candidates_only_hold_the_table_where_a_finger_gets_in(low, high):
 
 
 def test_a_finger_model_out_of_range_is_refused(high):
-    for bad in ({"offset": -0.001}, {"floor_clearance": 2.0}, {"reach": float("nan")}, {"clearance": -1.0}):
+    for bad in ({"offset": -0.001}, {"floor_clearance": 2.0}, {"floor_gap": float("nan")}, {"clearance": -1.0}):
         with pytest.raises(PgError) as err:
             generate_candidates(high, SMALL, dataclasses.replace(FingerModel(), **bad))
         assert err.value.code == ErrorCode.BAD_PARAMETER
@@ -215,3 +215,21 @@ def test_no_contact_is_kept_in_a_bolt_column():
     kept = local[masks.off_bolts]
     near_kept = kept[None] + voxel / 2 * np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0]])[:, None]
     assert not clearance_mask(near_kept.reshape(-1, 3), spec, grow=voxel / 2).any()
+
+
+@pytest.mark.parametrize("voxel", [0.0016, 0.0018, 0.002])
+def test_a_tip_under_the_ceiling_of_a_tunnel_is_joined_whatever_the_grid(voxel):
+    # A 25 mm tall, 30 mm wide tunnel into a block (the front key's); the source in front of it, above the
+    # ceiling. pg_traj joins these tips; the free room under the ceiling begins up to 1.5 voxels past the grid's
+    # band (7.8 mm down at 1.8 mm voxels), which the former end reach (1.1 voxels past it) missed.
+    block = trimesh.creation.box(bounds=[(-0.045, 0.0, 0.0), (0.045, 0.08, 0.12)])
+    tunnel = trimesh.creation.box(bounds=[(-0.015, -0.001, 0.055), (0.015, 0.055, 0.08)])
+    mesh = trimesh.boolean.difference([block, tunnel], engine="manifold")
+    source = np.array([0.0, -0.07, 0.084])
+    finger = FingerModel()
+    field = finger.free_space(mesh, 0.0, voxel, PATH_MARGIN, source[None]).from_source(source)
+    xs, ys = np.meshgrid(np.linspace(-0.008, 0.008, 5), np.linspace(0.012, 0.045, 6))
+    contacts = np.stack([xs.ravel(), ys.ravel(), np.full(xs.size, 0.08)], axis=1)
+    down = np.tile([0.0, 0.0, -1.0], (len(contacts), 1))
+    tips = contacts + finger.offset * down
+    assert joined(field, tips, finger.end_reach(field.space), down).all()

@@ -105,12 +105,12 @@ def test_progress_reports_every_step_and_cancel_stops(t_scene):
 
 
 def test_a_box_on_the_floor_has_no_stable_gc():
-    # Its bottom rests on the floor; sides and top carry no friction, so nothing can lift it.
+    # Its bottom rests on the floor; sides and top carry no friction, so nothing can lift it: no triple is drawn.
     scene = make_scene(cube(0.05), Params().scene)
     with pytest.raises(PgError) as err:
         generate_candidates(scene, dataclasses.replace(SMALL, n_candidates=500))
     assert err.value.code == ErrorCode.NO_STABLE_CANDIDATE
-    assert "stable 0" in err.value.message and "sampled 500" in err.value.message
+    assert "facing down" in err.value.message and "points_supporting 0" in err.value.message
 
 
 def test_no_reachable_gc_when_contacts_must_leave_along_their_normals(t_scene):

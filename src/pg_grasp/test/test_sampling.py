@@ -1,11 +1,12 @@
 """Surface sampling, the contact filter and the random triples."""
 
+import itertools
 import math
 
 import numpy as np
 from grasp_shapes import cube, t_shape
 
-from pg_grasp.sampling import FingerModel, contact_filter, draw_triples, sample_surface
+from pg_grasp.sampling import FingerModel, TripleSampler, contact_filter, draw_triples, sample_surface
 
 
 def test_points_lie_on_the_surface_with_outward_normals():
@@ -61,3 +62,31 @@ def test_all_triples_when_fewer_exist_than_asked():
     t = draw_triples(6, 100, np.random.default_rng(0))
     assert len(t) == math.comb(6, 3)
     assert len(np.unique(np.sort(t, axis=1), axis=0)) == len(t)
+
+
+def test_triples_with_a_supporting_index_only_uniformly_among_them():
+    support = np.zeros(12, dtype=bool)
+    support[[0, 1]] = True
+    # C(12, 3) - C(10, 3) = 100 triples hold index 0 or 1; 10 of them hold both.
+    assert TripleSampler(12, np.random.default_rng(0), support).total == 100
+    t = TripleSampler(12, np.random.default_rng(3), support).draw(60)
+    assert t.shape == (60, 3) and support[t].any(axis=1).all()
+    assert len(np.unique(np.sort(t, axis=1), axis=0)) == 60
+    np.testing.assert_array_equal(t, TripleSampler(12, np.random.default_rng(3), support).draw(60))
+    first = np.array([TripleSampler(12, np.random.default_rng(s), support).draw(1)[0] for s in range(3000)])
+    both = np.mean(support[first].sum(axis=1) == 2)
+    assert abs(both - 0.1) < 0.02  # 3000 draws: 3 standard deviations
+    assert len(TripleSampler(12, np.random.default_rng(0), np.zeros(12, dtype=bool)).draw(10)) == 0
+
+
+def test_every_supported_triple_once_when_fewer_are_left_than_asked():
+    rng = np.random.default_rng(5)
+    support = rng.random(9) < 0.3
+    support[0] = True
+    sampler = TripleSampler(9, rng, support)
+    head = sampler.draw(20)
+    rest = sampler.draw(1000)
+    every = {t for t in itertools.combinations(range(9), 3) if support[list(t)].any()}
+    drawn = [tuple(sorted(t)) for t in np.concatenate([head, rest]).tolist()]
+    assert len(drawn) == len(set(drawn)) == len(every) == sampler.total and set(drawn) == every
+    assert len(sampler.draw(5)) == 0

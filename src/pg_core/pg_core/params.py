@@ -105,6 +105,9 @@ class TrajParams:
     tip_search_population: int = _p(1000, "1", 10, 10000000, "CRS2 population of the finger-tip pre-search")
     offset: float = _p(0.002, "m", 0.0, 0.05, "outward offset of the object before collision tests")
     arm_clearance: float = _p(0.0, "m", 0.0, 0.5, "minimum distance between the UR5 links and object/floor")
+    contact_sweep: float = _p(
+        0.0005, "m", 0.0, 0.01, "deepest the object may pass through a contact point on the way in (cuts its pad)"
+    )
     seed: int = _p(0, "1", 0, 2**31 - 1, "random seed")
 
 

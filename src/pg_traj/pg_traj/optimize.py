@@ -11,7 +11,8 @@ when ``should_stop()`` says so (a cancel), or when NLopt's own criteria end it; 
 here because a forced stop does not return NLopt's. The early stop uses ``opt.force_stop()`` from inside
 the objective rather than raising ``nlopt.ForcedStop`` there (see ``_Tracker._stop``). The whole UR5 is
 then checked along the trajectory (:mod:`pg_traj.arm_check`): a design whose arm touches the object or the
-floor is not a success.
+floor is not a success; nor is one on whose way in the object passes deeper than ``contact_sweep`` through a
+contact point, where its pad will be (:mod:`pg_traj.contact_sweep`).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from pg_core.robot import UR5, default_robot
 from pg_core.scene import Scene
 from pg_core.transforms import invert, transform_points
 from pg_traj.arm_check import arm_clearance
+from pg_traj.contact_sweep import contact_depth
 from pg_traj.energy import Design, Objective
 from pg_traj.initialize import initial_design
 from pg_traj.path_collision import CollisionWorld, collision_world
@@ -72,6 +74,7 @@ class TrajResult:
     search_cpu_s: float = math.nan  # CPU seconds of this process inside the CRS2 search (NLopt + evaluations)
     cut_short: int = 0  # evaluations stopped once their cost reached the population's worst (see _Tracker)
     tip_evaluations: int = 0  # of ``evaluations``, those of the finger-tip pre-search (see tip_search)
+    contact_depth: float = math.nan  # m the object passes through a contact on the way in (see contact_sweep)
 
 
 class _Tracker:
@@ -315,6 +318,16 @@ def optimize_candidate(
             f"the arm comes within {clearance:.4f} m of the object or the floor (needs > {params.arm_clearance} m)"
         )
         result.error_code = int(ErrorCode.ARM_COLLISION)
+        return result
+    depth, which = contact_depth(scene, best.keyframes, contacts, robot)
+    result.contact_depth = depth
+    result.elapsed_s = time.monotonic() - start
+    if depth > params.contact_sweep:
+        result.error = (
+            f"the object passes {depth * 1000:.2f} mm through contact {which} on the way in, which would cut its "
+            f"pad away (allowed {params.contact_sweep * 1000:.2f} mm)"
+        )
+        result.error_code = int(ErrorCode.NO_TRAJECTORY)
         return result
     result.success = True
     return result

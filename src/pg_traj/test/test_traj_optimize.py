@@ -43,6 +43,7 @@ def test_finds_a_collision_free_design_that_an_independent_check_confirms(name, 
     assert result.skeleton.shape == (3, PARAMS.finger_joints, 3)
     np.testing.assert_array_equal(result.keyframes[-1], case.scene.q_grasp)
     assert result.arm_clearance > 0.0
+    assert 0.0 <= result.contact_depth <= PARAMS.contact_sweep  # room for the pads on the way in
     assert calls and calls[-1][0] == result.evaluations
     assert result.history and result.history[-1][1] == pytest.approx(result.cost)
     # Independent: trimesh's ray caster on the real object, along a dense sampling of the trajectory.

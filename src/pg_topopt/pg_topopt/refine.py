@@ -39,12 +39,26 @@ def to_manifold(mesh: trimesh.Trimesh) -> mf.Manifold:
 # m: edges shorter than this are collapsed before leaving manifold3d, so that the float32 millimetre
 # coordinates of an STL cannot fold a sliver into a zero-area face (the file would no longer be manifold).
 EXPORT_TOLERANCE = 1e-6
+SIMPLIFY_PASSES = 8
 
 
 def to_trimesh(m: mf.Manifold) -> trimesh.Trimesh:
     """manifold3d → trimesh, slivers below ``EXPORT_TOLERANCE`` removed."""
+    # simplify keeps apart the faces that the mesh records as coming from different input faces, and one pass
+    # can leave slivers between them (on the quick e2e pallet design 186 edges under 1 µm, two of which the
+    # STL's float32 folded into a non-manifold edge): the vertices and triangles alone, read back as a fresh
+    # mesh, simplify further. Repeated until a pass changes nothing.
     mesh = m.simplify(EXPORT_TOLERANCE).to_mesh64()
-    return trimesh.Trimesh(np.asarray(mesh.vert_properties)[:, :3], np.asarray(mesh.tri_verts), process=False)
+    verts, tris = np.asarray(mesh.vert_properties)[:, :3], np.asarray(mesh.tri_verts)
+    for _ in range(SIMPLIFY_PASSES):
+        fresh = mf.Manifold(
+            mf.Mesh64(vert_properties=np.array(verts, dtype=np.float64), tri_verts=np.array(tris, dtype=np.uint64))
+        )
+        again = fresh.simplify(EXPORT_TOLERANCE).to_mesh64()
+        if len(again.tri_verts) == len(tris):
+            break
+        verts, tris = np.asarray(again.vert_properties)[:, :3], np.asarray(again.tri_verts)
+    return trimesh.Trimesh(verts, tris, process=False)
 
 
 def iso_level(rho: np.ndarray, smooth: np.ndarray, lo: float = 0.3, hi: float = 0.7) -> float:

@@ -61,3 +61,20 @@ def test_a_failed_check_names_its_figures():
     )
     assert "1.20 mm into the object, allowed 0.50 mm" in _failed_check_text("within_tolerance", checks, tp)
     assert _failed_check_text("watertight", checks, tp) == "watertight"
+
+
+def test_export_simplification_reaches_a_fixed_point():
+    # A sphere cut by many posed boxes (as the swept volume cuts the body): what to_trimesh returns, read back,
+    # has nothing left to simplify, so no sliver stays for the STL's float32 to fold.
+    rng = np.random.default_rng(3)
+    body = mf.Manifold.sphere(0.03, 96)
+    for _ in range(40):
+        angles = rng.uniform(0, 360, 3)
+        box = mf.Manifold.cube((0.02, 0.02, 0.02), True).rotate(tuple(angles)).translate(tuple(rng.normal(0, 0.02, 3)))
+        body = body - box
+    once = to_trimesh(body)
+    again = to_trimesh(
+        mf.Manifold(mf.Mesh64(vert_properties=np.array(once.vertices), tri_verts=np.array(once.faces, dtype=np.uint64)))
+    )
+    assert len(again.faces) == len(once.faces)
+    assert once.is_watertight and abs(once.volume - body.volume()) < 1e-9

@@ -42,6 +42,7 @@
       max_evals: 300000  # 1 [1, 100000000]: evaluation budget per candidate
       max_time: 600.0  # s [0.0, 1000000.0]: wall-clock budget per candidate; 0 = none
       successes: 3  # 1 [1, 1000]: stop after this many successful candidates
+      stage_time: 300.0  # s [0.0, 1000000.0]: after this long the stage goes on with the successes it has, if any; 0 = no limit
       tip_search_evals: 20000  # 1 [0, 100000000]: budget of the finger-tip pre-search that screens a candidate (0 = none)
       tip_search_population: 1000  # 1 [10, 10000000]: CRS2 population of the finger-tip pre-search
       offset: 0.002  # m [0.0, 0.05]: outward offset of the object before collision tests

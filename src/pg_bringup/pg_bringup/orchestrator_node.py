@@ -24,6 +24,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from pg_bringup.design_record import RunOutcome, build_record
+from pg_bringup.fallback import first_that_works
 from pg_bringup.graph import traj_namespaces
 from pg_bringup.quick import QUICK_OVERRIDES
 from pg_bringup.report import write_report
@@ -118,9 +119,16 @@ class Orchestrator(Node):
             run.scene = scene_from_spec(goal.object, run.params)
             cands = self.stage_candidates(goal, ctx, run)
             stage = "trajectory"
-            best, best_traj = self.stage_trajectory(goal, ctx, run, cands)
+            wins = self.stage_trajectory(goal, ctx, run, cands)
             stage = "topology"
-            design = self.stage_topology(goal, ctx, run, best, best_traj, out_dir)
+            (best, best_traj), design = first_that_works(
+                wins,
+                lambda win: self.stage_topology(goal, ctx, run, *win, out_dir),
+                label=lambda win: f"rank {win[0].rank}",
+                on_failure=lambda win, exc: self.get_logger().warning(
+                    f"topology failed for rank {win[0].rank} ({exc.message}); trying the next trajectory"
+                ),
+            )
             stage = "verification"
             self.stage_verification(ctx, run, design)
             if goal.execute and run.success:
@@ -189,7 +197,14 @@ class Orchestrator(Node):
 
             return cb
 
+        stage_time = run.params.traj.stage_time
         while (queue or running) and sum(r.success for _, r in done) < need:
+            if 0 < stage_time < time.monotonic() - t and any(r.success for _, r in done):
+                self.get_logger().info(
+                    f"trajectory stage: {stage_time:g} s spent, going on with "
+                    f"{sum(r.success for _, r in done)} of {need} successes"
+                )
+                break
             if ctx.should_stop():
                 for _, (_, handle, _) in running.items():
                     handle.cancel_goal_async()
@@ -227,7 +242,11 @@ class Orchestrator(Node):
                 f"no collision-free trajectory for {len(done)} candidates"
                 + (f" ({'; '.join(sorted(reasons))})" if reasons else ""),
             )
-        cand, res = wins[0]
+        return wins
+
+    @staticmethod
+    def _choose(run: RunOutcome, cand, traj) -> None:
+        """Make ``cand`` and its trajectory the run's (what the record and the later stages use)."""
         contacts, normals, forces = contacts_from_msgs(run.scene, cand.contacts)
         run.candidate = dict(
             contacts=contacts,
@@ -237,12 +256,15 @@ class Orchestrator(Node):
             partial_min_wrench=cand.partial_min_wrench,
             finger_length=cand.finger_length,
         )
-        run.keyframes = keyframes_from_msg(res.keyframes)
-        run.skeleton = skeleton_from_msg(res.skeleton)
-        return cand, res
+        run.keyframes = keyframes_from_msg(traj.keyframes)
+        run.skeleton = skeleton_from_msg(traj.skeleton)
 
     def stage_topology(self, goal, ctx: GoalContext, run: RunOutcome, cand, traj, out_dir: Path):
+        """One topology run on ``cand`` and its trajectory; the execute loop tries the next successful
+        trajectory when this one raises TOPOLOGY_FAILED (its seconds add up in ``topology_s``)."""
         t = time.monotonic()
+        self._choose(run, cand, traj)
+        run.counts["topology_tried"] = run.counts.get("topology_tried", 0) + 1
         self._need(self.topopt, "the pg_topopt action")
         work = Path(tempfile.mkdtemp(prefix="pg_topopt_"))
         g = OptimizeTopology.Goal(
@@ -255,7 +277,7 @@ class Orchestrator(Node):
             parameters=goal.parameters,
         )
         iterations = max(1, run.params.topopt.iterations)
-        history = run.history.setdefault("topology", [])
+        history = run.history["topology"] = []
 
         def fb(msg):
             f = msg.feedback
@@ -270,7 +292,7 @@ class Orchestrator(Node):
         if not handle.accepted:
             raise PgError(ErrorCode.INTERNAL, "pg_topopt is busy with another goal")
         res = self._wait(handle.get_result_async(), ctx, on_cancel=handle.cancel_goal_async).result
-        run.timing["topology_s"] = time.monotonic() - t
+        run.timing["topology_s"] = run.timing.get("topology_s", 0.0) + time.monotonic() - t
         if not res.success:
             raise PgError(res.error.code or ErrorCode.TOPOLOGY_FAILED, res.error.message)
         d = res.design

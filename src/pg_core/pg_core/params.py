@@ -99,6 +99,9 @@ class TrajParams:
     max_evals: int = _p(300000, "1", 1, 100000000, "evaluation budget per candidate")
     max_time: float = _p(600.0, "s", 0.0, 1e6, "wall-clock budget per candidate; 0 = none")
     successes: int = _p(3, "1", 1, 1000, "stop after this many successful candidates")
+    stage_time: float = _p(
+        300.0, "s", 0.0, 1e6, "after this long the stage goes on with the successes it has, if any; 0 = no limit"
+    )
     tip_search_evals: int = _p(
         20000, "1", 0, 100000000, "budget of the finger-tip pre-search that screens a candidate (0 = none)"
     )

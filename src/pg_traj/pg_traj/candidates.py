@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterable
 
 from pg_core.params import Params, TrajParams
@@ -22,7 +23,8 @@ def optimize_candidates(
 ) -> list[TrajResult]:
     """Optimize each candidate (objects with ``.contacts``, ``.normals``, (3, 3) base frame, and ``.rank``),
     in the order given (pg_grasp returns them best first), until ``successes`` of them succeed, the
-    candidates run out or ``should_stop()`` is true. Returns every attempted candidate's result.
+    candidates run out, ``should_stop()`` is true, or ``stage_time`` seconds have passed with at least one
+    success (checked between candidates). Returns every attempted candidate's result.
 
     ``progress`` gets the per-candidate figures; its terms dict also holds ``candidate`` (the index in
     this call) and ``rank``.
@@ -30,8 +32,11 @@ def optimize_candidates(
     traj = params.traj if isinstance(params, Params) else params
     world = world or collision_world(scene.mesh_object, traj.offset)
     results: list[TrajResult] = []
+    start = time.monotonic()
     for index, candidate in enumerate(candidates):
         if should_stop is not None and should_stop():
+            break
+        if 0 < traj.stage_time < time.monotonic() - start and any(r.success for r in results):
             break
         rank = int(getattr(candidate, "rank", index))
 

@@ -39,3 +39,11 @@ def test_cancel_before_start_tries_nothing(slot_case):
     )
     assert results == []
     assert np.all(slot_case.candidate.contacts)  # the candidate is untouched
+
+
+def test_after_the_stage_time_the_successes_so_far_are_enough(slot_case):
+    good = slot_case.candidate
+    ranked = [SimpleNamespace(contacts=good.contacts, normals=good.normals, rank=r) for r in range(3)]
+    params = dataclasses.replace(PARAMS, successes=3, stage_time=1e-6)
+    results = optimize_candidates(slot_case.scene, ranked, params, world=slot_case.world)
+    assert [r.rank for r in results] == [0] and results[0].success

@@ -41,6 +41,13 @@ def test_the_table_gives_medians_and_the_success_rate(tmp_path):
     saved = json.loads((tmp_path / "bench.json").read_text())
     assert saved["median"]["total_s"] == 200.0 and saved["median"]["faces"] == 20
     assert "| success | 2/3 |" in text
+    # The median row: each figure under its own column (the success rate under "success", mass its median).
+    rows[0]["mass_g"], rows[2]["mass_g"] = 100.0, 300.0
+    median_row = next(line for line in bench_cli.write_tables(rows, tmp_path).splitlines() if "**median**" in line)
+    cells = [c.strip() for c in median_row.strip("|").split("|")]
+    columns = bench_cli.COLUMNS
+    assert len(cells) == len(columns) and cells[columns.index("success")] == "2/3"
+    assert cells[columns.index("mass_g")] == "200" and cells[columns.index("total_s")] == "200"
     assert "| trajectory, s per candidate | 30 |" in text  # median 60 s over a median of 2 tried
     assert (tmp_path / "bench.csv").read_text().count("\n") == 4
 

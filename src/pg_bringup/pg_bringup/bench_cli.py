@@ -167,7 +167,8 @@ def write_tables(rows: list[dict], out: Path) -> str:
     ok = sum(bool(r.get("success")) for r in rows)
     lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     lines += ["| " + " | ".join(fmt(r.get(k)) for k in COLUMNS) + " |" for r in rows]
-    lines.append("| **median** | " + " | ".join(fmt(med.get(k)) for k in COLUMNS[1:-2]) + f" | {ok}/{len(rows)} | |")
+    cells = [f"{ok}/{len(rows)}" if k == "success" else fmt(med.get(k)) for k in COLUMNS[1:-1]]
+    lines.append("| **median** | " + " | ".join(cells) + " | |")
     per_candidate = (med.get("trajectory_s") or 0) / max(1, med.get("tried") or 1)
     lines += [
         "",

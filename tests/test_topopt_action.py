@@ -60,7 +60,7 @@ def topopt(tmp_path_factory):
 
 def run(client, g, cancel_after_iteration: int | None = None, timeout=300.0):
     feedback = []
-    handle = rosproc.wait_future(client.send_goal_async(g, feedback_callback=feedback.append), 30, "goal")
+    handle = client.send_goal_answered(g, feedback_callback=feedback.append)
     assert handle.accepted
     t_cancel = None
     if cancel_after_iteration is not None:

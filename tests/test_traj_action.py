@@ -48,7 +48,7 @@ def _goal(mesh, overrides) -> OptimizeTrajectory.Goal:
 
 def _run(client, goal, timeout=180.0, cancel_after_feedback=False):
     feedback = []
-    handle = rosproc.wait_future(client.send_goal_async(goal, feedback_callback=feedback.append), 30, "goal")
+    handle = client.send_goal_answered(goal, feedback_callback=feedback.append)
     assert handle.accepted
     canceled_at = None
     if cancel_after_feedback:
@@ -119,7 +119,7 @@ def test_sigint_during_a_goal_ends_the_process_promptly_and_quietly(tmp_path):
             endless = {"traj.population": 2000, "traj.max_evals": 10_000_000, "traj.max_time": 600.0}
             goal = _goal(slotted_block(), {**endless, "traj.floor_clearance": 0.5, "traj.tip_search_evals": 0})
             feedback = []
-            handle = rosproc.wait_future(client.send_goal_async(goal, feedback_callback=feedback.append), 30, "goal")
+            handle = client.send_goal_answered(goal, feedback_callback=feedback.append)
             deadline = time.monotonic() + 120
             while not feedback and time.monotonic() < deadline:
                 time.sleep(0.05)

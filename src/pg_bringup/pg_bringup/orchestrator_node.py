@@ -96,6 +96,16 @@ class Orchestrator(Node):
             time.sleep(0.02)
         return future.result()
 
+    def _send(self, client, goal, ctx: GoalContext, feedback_callback=None):
+        """The goal handle of ``goal`` sent to ``client`` (see LockedActionClient.send_goal_answered)."""
+        try:
+            handle = client.send_goal_answered(goal, feedback_callback=feedback_callback, should_stop=ctx.should_stop)
+        except TimeoutError as exc:
+            raise PgError(ErrorCode.INTERNAL, str(exc)) from exc
+        if handle is None:
+            raise CanceledError()
+        return handle
+
     def _need(self, client, name: str) -> None:
         ready = (
             client.wait_for_service(timeout_sec=SERVER_WAIT)
@@ -214,7 +224,7 @@ class Orchestrator(Node):
                     continue
                 cand = queue.pop(0)
                 g = OptimizeTrajectory.Goal(object=goal.object, candidate=cand, parameters=goal.parameters)
-                handle = self._wait(w.send_goal_async(g, feedback_callback=feedback_for(cand.rank)), ctx)
+                handle = self._send(w, g, ctx, feedback_for(cand.rank))
                 if not handle.accepted:
                     queue.insert(0, cand)
                     continue
@@ -288,7 +298,7 @@ class Orchestrator(Node):
                 detail=f"iteration {f.iteration}: compliance {f.compliance:.4g}, volume {f.volume_fraction:.3f}",
             )
 
-        handle = self._wait(self.topopt.send_goal_async(g, feedback_callback=fb), ctx)
+        handle = self._send(self.topopt, g, ctx, fb)
         if not handle.accepted:
             raise PgError(ErrorCode.INTERNAL, "pg_topopt is busy with another goal")
         res = self._wait(handle.get_result_async(), ctx, on_cancel=handle.cancel_goal_async).result
@@ -332,7 +342,7 @@ class Orchestrator(Node):
             ctx.feedback(stage="execution", progress=msg.feedback.progress, detail=msg.feedback.phase)
 
         g = ExecutePick.Goal(keyframes=keyframes_msg(run.keyframes), mode="")
-        handle = self._wait(self.driver.send_goal_async(g, feedback_callback=fb), ctx)
+        handle = self._send(self.driver, g, ctx, fb)
         res = self._wait(handle.get_result_async(), ctx, on_cancel=handle.cancel_goal_async).result
         run.timing["execution_s"] = time.monotonic() - t
         run.verification["execution"] = {

@@ -208,11 +208,13 @@ class Orchestrator(Node):
             return cb
 
         stage_time = run.params.traj.stage_time
-        while (queue or running) and sum(r.success for _, r in done) < need:
-            if 0 < stage_time < time.monotonic() - t and any(r.success for _, r in done):
+        while queue or running:
+            succeeded = sum(r.success for _, r in done)
+            if succeeded >= need:
+                break
+            if 0 < stage_time < time.monotonic() - t and succeeded:
                 self.get_logger().info(
-                    f"trajectory stage: {stage_time:g} s spent, going on with "
-                    f"{sum(r.success for _, r in done)} of {need} successes"
+                    f"trajectory stage: {stage_time:g} s spent, going on with {succeeded} of {need} successes"
                 )
                 break
             if ctx.should_stop():

@@ -41,6 +41,11 @@ def transform_points(t: np.ndarray, points: np.ndarray) -> np.ndarray:
     return points @ t[:3, :3].T + t[:3, 3]
 
 
+def transform_points_batch(ts: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(N, K, 3): the K points (K, 3) under each of the N 4×4 transforms ``ts`` (N, 4, 4)."""
+    return np.einsum("nij,kj->nki", ts[:, :3, :3], points) + ts[:, None, :3, 3]
+
+
 def transform_vectors(t: np.ndarray, vectors: np.ndarray) -> np.ndarray:
     """Rotate (..., 3) direction vectors by ``t``."""
     return vectors @ t[:3, :3].T

@@ -44,6 +44,7 @@ from pg_grasp.stability import (
     least_norm_coefficients,
     partial_min_wrench,
     stable_mask,
+    supporting,
 )
 
 # The path grid extends this far (m), and at least PATH_MARGIN_VOXELS voxels, beyond the object and the FFO.
@@ -267,9 +268,8 @@ def generate_candidates(
     steps.start("stability")
     torque_scale = p.torque_scale if p.torque_scale > 0 else bounding_radius(mesh.vertices, com)
     target = gravity_target(g)
-    # Only a contact whose surface faces along gravity can push the object up (the others have no friction,
-    # see pg_grasp.stability): a triple without one is never stable, so none is drawn.
-    support = points.normals @ g > 0.0
+    # A triple without a supporting contact is never stable: none is drawn.
+    support = supporting(points.normals, g)
     counts["points_supporting"] = int(support.sum())
     if not support.any():
         counts.update(sampled=0, stable=0, reachable=0)

@@ -49,6 +49,13 @@ def friction_coefficients(normals: np.ndarray, mu: float, gravity_dir: np.ndarra
     return np.maximum(0.0, np.asarray(normals) @ np.asarray(gravity_dir, dtype=float)) * mu
 
 
+def supporting(normals: np.ndarray, gravity_dir: np.ndarray) -> np.ndarray:
+    """(...,) True where a contact can push the object against gravity: its outward normal has a component
+    along gravity (the surface faces down). The others push sideways or down and, with ``mu_i`` = 0 there,
+    have no friction to lift with, so a GC without a supporting contact is never stable."""
+    return np.asarray(normals) @ np.asarray(gravity_dir, dtype=float) > 0.0
+
+
 def cone_edges(normals: np.ndarray, mu: float, gravity_dir: np.ndarray, sides: int) -> np.ndarray:
     """(..., q, 3) edges of each contact's polyhedral friction cone (force directions into the object)."""
     n = np.asarray(normals, dtype=float)

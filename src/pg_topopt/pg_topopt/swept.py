@@ -20,7 +20,7 @@ import trimesh
 from scipy import ndimage
 
 from pg_core.robot import UR5, default_robot
-from pg_core.transforms import invert
+from pg_core.transforms import invert, transform_points_batch
 
 FAR = 1.0  # m: the distance reported off the signed-distance grid
 
@@ -51,7 +51,7 @@ def interpolate_keyframes(keyframes: np.ndarray, counts: np.ndarray) -> np.ndarr
 def _point_motion(q: np.ndarray, robot: UR5, points_base: np.ndarray) -> np.ndarray:
     """(N−1,) largest displacement (m) of ``points_base`` seen from the flange between consecutive samples."""
     inv = np.linalg.inv(robot.fk_batch(q))
-    p = np.einsum("nij,kj->nki", inv[:, :3, :3], points_base) + inv[:, None, :3, 3]
+    p = transform_points_batch(inv, points_base)
     return np.linalg.norm(np.diff(p, axis=0), axis=2).max(axis=1)
 
 

@@ -3,7 +3,7 @@
 The skeleton's collision terms keep the finger tips on the offset surface, ``offset`` outside the contacts,
 and say nothing of the contact points themselves: on a twisting or sliding insert the object may sweep
 through the place where a contact's pad will be, though no finger polyline enters the offset surface
-(pyramid at paper settings: 1.33 mm through a contact on the hole's ceiling, just before the grasp).
+(pyramid at paper settings: 1.47 mm through a contact on the hole's ceiling, just before the grasp).
 pg_topopt cuts the object out of the gripper at every pose, so such a pad is cut that deep, and the design
 then fails its "touches the contacts" check after the whole topology stage; a real pad would hit the object
 on the way in. The trajectory stage therefore measures the deepest the object reaches into a contact
@@ -23,7 +23,7 @@ import trimesh
 
 from pg_core.robot import UR5, default_robot
 from pg_core.scene import Scene
-from pg_core.transforms import invert, transform_points
+from pg_core.transforms import invert, transform_points, transform_points_batch
 from pg_traj.arm_check import sample_trajectory
 
 MAX_STEP = 2.5e-4  # m: the largest motion of a contact point between two sampled poses
@@ -37,8 +37,7 @@ def contact_paths(scene: Scene, keyframes: np.ndarray, contacts: np.ndarray, rob
     t_ob = invert(scene.T_base_object)
 
     def at(q: np.ndarray) -> np.ndarray:
-        poses = t_ob[None] @ robot.fk_batch(q)
-        return np.einsum("nij,kj->nki", poses[:, :3, :3], c_flange) + poses[:, None, :3, 3]
+        return transform_points_batch(t_ob[None] @ robot.fk_batch(q), c_flange)
 
     coarse = sample_trajectory(keyframes)
     points = at(coarse)

@@ -6,14 +6,17 @@ random points of the search box (what CRS's initial population costs), and for t
 evaluations to success, the evaluations per CPU-second over the whole candidate ("ev/s run": initial
 design, search and arm check) and inside the CRS2 search alone ("ev/s CRS": NLopt, the Python callback and
 the objective), the share of evaluations cut short ("cut %": stopped once their cost reached the CRS2
-population's worst, which CRS2 discards; see pg_traj.optimize._Tracker), and the seconds per candidate.
-Figures are per core (one process, one thread). A segment-query comparison of the numba BVH against
-trimesh's embree caster (``intersects_location`` with multiple hits) ends the report.
+population's worst, which CRS2 discards; see pg_traj.optimize._Tracker), evaluations per wall-clock second
+("ev/s wall") and the seconds per candidate. The per-CPU-second figures are per core: with ``--threads 2``
+they count both threads' CPU time (spinning between evaluations included). A segment-query comparison of
+the numba BVH against trimesh's embree caster (``intersects_location`` with multiple hits) ends the report.
 
 Objects: the tests' fork-lift slot box and ring (hand-picked contacts), and evaluation-set objects with
-candidates from pg_grasp (``--grasp NAME ...``, top ``--per-object`` candidates).
+candidates from pg_grasp (``--grasp NAME ...``: the top ``--per-object`` candidates; ``NAME:R1,R2``: ranks
+R1 and R2).
 
-Usage: python bench/bench_traj.py [--max-time 120] [--grasp mug bunny] [--per-object 2] [--population 10000]
+Usage: python bench/bench_traj.py [--max-time 120] [--grasp mug bunny front_key:5] [--per-object 2]
+       [--population 10000] [--threads 1]
 """
 
 from __future__ import annotations
@@ -60,12 +63,16 @@ def cases(args):
         from pg_grasp.pipeline import generate_candidates
         from pg_grasp.sampling import FingerModel
 
-        for obj in args.grasp:
+        for spec in args.grasp:
+            obj, _, ranks = spec.partition(":")
             _, scene, params = entry_setup(entry_by_name(obj))
             t = time.monotonic()
             found = generate_candidates(scene, params.grasp, FingerModel.from_params(params.traj, params.topopt))
             print(f"# {obj}: pg_grasp gave {len(found.candidates)} candidates in {time.monotonic() - t:.1f} s")
-            yield obj, scene, found.candidates[: args.per_object]
+            if ranks:
+                yield obj, scene, [found.candidates[int(r)] for r in ranks.split(",")]
+            else:
+                yield obj, scene, found.candidates[: args.per_object]
 
 
 def segment_query_comparison(world, n: int = 20000) -> str:
@@ -98,15 +105,18 @@ def main() -> None:
     ap.add_argument("--grasp", nargs="*", default=[], help="evaluation-set objects to run pg_grasp on")
     ap.add_argument("--per-object", type=int, default=2)
     ap.add_argument("--random", type=int, default=300, help="random points for the throughput figure")
+    ap.add_argument("--threads", type=int, default=1, help="threads per evaluation (traj.threads)")
     args = ap.parse_args()
-    params = dataclasses.replace(Params().traj, max_time=args.max_time, population=args.population)
+    params = dataclasses.replace(
+        Params().traj, max_time=args.max_time, population=args.population, threads=args.threads
+    )
     header = (
         f"{'object':<10} {'cand':>4} {'world s':>7} {'ev/s x=0':>9} {'ev/s rand':>9} {'success':>7} "
-        f"{'evals':>7} {'cut %':>5} {'ev/s run':>8} {'ev/s CRS':>8} {'s/cand':>7}  terms / error"
+        f"{'evals':>7} {'cut %':>5} {'ev/s run':>8} {'ev/s CRS':>8} {'ev/s wall':>9} {'s/cand':>7}  terms / error"
     )
     print(
         f"# pg_traj co-optimization, population {params.population}, max_evals {params.max_evals}, "
-        f"max_time {params.max_time} s"
+        f"max_time {params.max_time} s, {params.threads} thread(s) per evaluation"
     )
     print(header)
     last_world = None
@@ -116,10 +126,11 @@ def main() -> None:
         world_s = time.monotonic() - t
         last_world = world
         for i, cand in enumerate(candidates):
+            label = getattr(cand, "rank", i)  # pg_grasp's rank where there is one
             try:
                 start = initial_design(world, scene, cand.contacts, cand.normals, params)
             except Exception as exc:  # report and go on with the next candidate
-                print(f"{name:<10} {i:>4} {world_s:>7.1f}  initial design failed: {exc}")
+                print(f"{name:<10} {label:>4} {world_s:>7.1f}  initial design failed: {exc}")
                 continue
             obj = Objective(world, scene.T_base_object, start, params, scene.floor_z)
             rng = np.random.default_rng(1)
@@ -131,11 +142,12 @@ def main() -> None:
             run_rate = result.evaluations / max(cpu, 1e-9)
             crs_rate = result.evaluations / max(result.search_cpu_s, 1e-9)
             cut = 100 * result.cut_short / max(result.evaluations, 1)
+            wall_rate = result.evaluations / max(result.elapsed_s, 1e-9)
             terms = " ".join(f"{k}={v:.3g}" for k, v in result.terms.items())
             note = terms if result.success else f"{result.error} [{terms}]"
             print(
-                f"{name:<10} {i:>4} {world_s:>7.1f} {at_zero:>9.0f} {at_random:>9.0f} {result.success!s:>7} "
-                f"{result.evaluations:>7} {cut:>5.1f} {run_rate:>8.0f} {crs_rate:>8.0f} "
+                f"{name:<10} {label:>4} {world_s:>7.1f} {at_zero:>9.0f} {at_random:>9.0f} {result.success!s:>7} "
+                f"{result.evaluations:>7} {cut:>5.1f} {run_rate:>8.0f} {crs_rate:>8.0f} {wall_rate:>9.0f} "
                 f"{result.elapsed_s:>7.1f}  {note}",
                 flush=True,
             )

@@ -48,6 +48,7 @@
       offset: 0.002  # m [0.0, 0.05]: outward offset of the object before collision tests
       arm_clearance: 0.0  # m [0.0, 0.5]: minimum distance between the UR5 links and object/floor
       contact_sweep: 0.0005  # m [0.0, 0.01]: deepest the object may pass through a contact point on the way in (cuts its pad)
+      threads: 1  # 1 [1, 256]: threads evaluating one candidate; more than 1 only where it has the cores to itself
       seed: 0  # 1 [0, 2147483647]: random seed
     topopt:
       voxel: 0.002  # m [0.0005, 0.02]: voxel edge

@@ -111,6 +111,9 @@ class TrajParams:
     contact_sweep: float = _p(
         0.0005, "m", 0.0, 0.01, "deepest the object may pass through a contact point on the way in (cuts its pad)"
     )
+    threads: int = _p(
+        1, "1", 1, 256, "threads evaluating one candidate; more than 1 only where it has the cores to itself"
+    )
     seed: int = _p(0, "1", 0, 2**31 - 1, "random seed")
 
 

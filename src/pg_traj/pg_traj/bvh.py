@@ -124,29 +124,6 @@ def _build(tri):
 
 
 @nb.njit(cache=True, inline="always")
-def _box_hit(lo, hi, node, ox, oy, oz, ix, iy, iz, tmax):
-    """Slab test of the ray o + t·d (i = 1/d per axis) against a node's box for t in [0, tmax]."""
-    # A NaN (0·inf: the ray lies in a slab's plane) fails every comparison and so keeps the old bound.
-    a = (lo[node, 0] - ox) * ix
-    b = (hi[node, 0] - ox) * ix
-    t0 = min(a, b) if a == a and b == b else 0.0
-    t1 = max(a, b) if a == a and b == b else tmax
-    t0 = max(t0, 0.0)
-    t1 = min(t1, tmax)
-    a = (lo[node, 1] - oy) * iy
-    b = (hi[node, 1] - oy) * iy
-    if a == a and b == b:
-        t0 = max(t0, min(a, b))
-        t1 = min(t1, max(a, b))
-    a = (lo[node, 2] - oz) * iz
-    b = (hi[node, 2] - oz) * iz
-    if a == a and b == b:
-        t0 = max(t0, min(a, b))
-        t1 = min(t1, max(a, b))
-    return t0 <= t1
-
-
-@nb.njit(cache=True, inline="always")
 def _tri_hit(v0, e1, e2, i, ox, oy, oz, dx, dy, dz):
     """Möller–Trumbore, two-sided. Returns (t, det); t = inf on a miss. det > 0 ⇔ d·normal < 0 (entering)."""
     px = dy * e2[i, 2] - dz * e2[i, 1]
@@ -174,7 +151,27 @@ def _tri_hit(v0, e1, e2, i, ox, oy, oz, dx, dy, dz):
 
 @nb.njit(cache=True, inline="always")
 def _inv(d):
-    return 1.0 / d if d != 0.0 else np.inf
+    """1/d, or a huge finite stand-in for 1/0: slab products then never meet 0·inf, so no NaN to test for."""
+    return 1.0 / d if d != 0.0 else 1e300
+
+
+@nb.njit(cache=True, inline="always")
+def _box_hit(lo, hi, node, ox, oy, oz, ix, iy, iz, tmax):
+    """Slab test of the ray o + t·d (i = :func:`_inv` of d per axis) against a node's box for t in [0, tmax];
+    branch-free (the segment queries of an objective evaluation run it tens of times each)."""
+    a = (lo[node, 0] - ox) * ix
+    b = (hi[node, 0] - ox) * ix
+    t0 = min(a, b)
+    t1 = max(a, b)
+    a = (lo[node, 1] - oy) * iy
+    b = (hi[node, 1] - oy) * iy
+    t0 = max(t0, min(a, b))
+    t1 = min(t1, max(a, b))
+    a = (lo[node, 2] - oz) * iz
+    b = (hi[node, 2] - oz) * iz
+    t0 = max(t0, min(a, b))
+    t1 = min(t1, max(a, b))
+    return max(t0, 0.0) <= min(t1, tmax)
 
 
 @nb.njit(cache=True)
@@ -220,18 +217,23 @@ def segment_hits_xyz(
     ix, iy, iz = _inv(dx), _inv(dy), _inv(dz)
     cap = out_t.shape[0]
     n = 0
+    if not _box_hit(lo, hi, 0, ox, oy, oz, ix, iy, iz, 1.0):
+        return 0
     stack[0] = 0
     top = 1
     while top > 0:
+        # Every node on the stack has a box the segment meets: children are tested before they are pushed.
         top -= 1
         node = stack[top]
-        if not _box_hit(lo, hi, node, ox, oy, oz, ix, iy, iz, 1.0):
-            continue
         c = count[node]
         if c == 0:
-            stack[top] = left[node]
-            stack[top + 1] = right[node]
-            top += 2
+            a, b = left[node], right[node]
+            if _box_hit(lo, hi, a, ox, oy, oz, ix, iy, iz, 1.0):
+                stack[top] = a
+                top += 1
+            if _box_hit(lo, hi, b, ox, oy, oz, ix, iy, iz, 1.0):
+                stack[top] = b
+                top += 1
             continue
         for i in range(first[node], first[node] + c):
             t, det = _tri_hit(v0, e1, e2, i, ox, oy, oz, dx, dy, dz)

@@ -28,11 +28,18 @@ The whole evaluation is one numba kernel (the profile of a numpy version was dom
 overhead). Most of its samples are far from the object, and a sample's finger polylines and traced paths
 cost grid look-ups and ray casts even when they miss: so each linear piece's sweep of each finger segment
 (a bilinear patch, which holds both the E_g finger segments and the E_t traced segments of that piece) is
-first tested against the culling grid's distance bound (:func:`_mark_patch`), and only the samples it
-cannot show to miss the object are evaluated; the others have collision exactly 0, so the value is the
-one the full evaluation gives (``cull=False``; a test compares both). Forward kinematics in the kernel
-uses the same fixed joint placements as :meth:`pg_core.robot.UR5.fk_batch` (taken from the robot's
-Pinocchio model); a test keeps them equal.
+first tested against the culling grid's distance bound (:func:`_mark_patch`), and only the segments it
+cannot show to miss the object are evaluated: a polyline's collision is the sum over its runs of marked
+segments, since an unmarked segment lies wholly outside; the others have collision exactly 0, so the
+value is the one the full evaluation gives (``cull=False``; a test compares both). The rectangles stop
+splitting at ``PATCH_MIN``: finer marking costs more than the free segments it spares, each of which the
+grid bounds dismiss in a few look-ups (on the hardest evaluation-set candidates, 2 mm -> 10 mm took
+8-20 % off an evaluation). Forward kinematics in the kernel uses the same fixed joint placements as
+:meth:`pg_core.robot.UR5.fk_batch` (taken from the robot's Pinocchio model); a test keeps them equal.
+
+The marking, the traced paths and the time samples are each dealt out in ``chunks`` interleaved shares,
+one per thread (``traj.threads``; numba's ``prange``): the value does not depend on the count. Threads pay
+only where a candidate has the cores to itself, since numba's OpenMP workers spin between evaluations.
 
 An evaluation may be given a ``cutoff``: CRS2 discards any trial whose cost is not below its population's
 worst, so the optimizer passes that worst (:class:`pg_traj.optimize._Tracker`) and the kernel returns as
@@ -55,7 +62,7 @@ from pg_traj.path_collision import MAX_HITS, CollisionWorld, point_bound, polyli
 
 MAX_PIECES = 4096  # linear pieces of one trajectory (the subdivision stops refining when it is reached)
 MAX_DEPTH = 12  # halvings of one keyframe segment
-PATCH_MIN = 0.002  # m: a swept patch this small (ball radius) is evaluated sample by sample, not split
+PATCH_MIN = 0.010  # m: a swept patch this small (ball radius) is evaluated segment by segment, not split
 PATCH_STACK = 64  # rectangles pending in one patch's subdivision
 FREE_EPS = 1e-6  # m: margin of the free-patch test over the rounding of sample positions
 MARK_EPS = 1e-6  # fraction: rectangles mark the samples this close past their edges too
@@ -275,8 +282,9 @@ def _mark_patch(obj_j, s, ia, ib, grid, origin, step, box_lo, box_hi, mark_u, n_
     no point of the rectangle is inside or on the surface: every E_g finger segment (a line u = const) and
     every E_t traced segment (a line v = const) through it misses the object. Rectangles that cannot be
     shown free that way (R below ``PATCH_MIN``, or wholly inside) mark their time samples
-    ``mark_u[j]`` (u = j/steps, j < n_u) and finger samples ``mark_v[v_first + i − 1]`` (v = i/n_v,
-    i = 1 … n_v; v = 0 is ``mark_v[ffo]`` when ffo ≥ 0): those are evaluated in full.
+    ``mark_u[j]`` (u = j/steps, j < n_u: the segment at that sample) and finger samples
+    ``mark_v[v_first + i − 1]`` (v = i/n_v, i = 1 … n_v; v = 0 is ``mark_v[ffo]`` when ffo ≥ 0: the
+    sample's traced segment over this piece): only those segments are evaluated.
     """
     stack = np.empty((PATCH_STACK, 4))
     stack[0, 0], stack[0, 1], stack[0, 2], stack[0, 3] = 0.0, 1.0, 0.0, 1.0
@@ -330,22 +338,24 @@ def _mark_patch(obj_j, s, ia, ib, grid, origin, step, box_lo, box_hi, mark_u, n_
             mark_v[ffo] = True
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, parallel=True)
 def energy_terms(
     x, skel0, keys0, chain_p, chain_a, chain_t, t_obj_base, floor_z, h, hs, d_sub, d_lin, world, cull, lambda1,
-    lambda2, cutoff,
+    lambda2, cutoff, chunks,
 ):  # fmt: skip
     """(E_g, E_t, E_r, L, cost, complete) for decision vector ``x``; see the module docstring for every argument's
     frame.
 
     ``skel0`` (3, m, 3) flange frame, ``keys0`` (n, 6) rad, ``t_obj_base`` (4, 4) maps base-frame points
     into the object frame of ``world`` (:attr:`CollisionWorld.kernel_args`); ``floor_z``, ``h``, ``hs``,
-    ``d_sub``, ``d_lin`` in metres. ``cull``: skip the finger polylines and traced paths that
-    :func:`_mark_patch` shows to miss the object (their collision is exactly 0, so the value is the same).
+    ``d_sub``, ``d_lin`` in metres. ``cull``: skip the finger and traced segments that :func:`_mark_patch`
+    shows to miss the object (their collision is exactly 0, so the value is the same).
 
     ``cost`` = lambda1·E_r + lambda2·L + E_t + E_g. ``cutoff``: the evaluation stops as soon as the cost of
     the terms found so far (each a lower bound of its final value) reaches it; ``complete`` is then False,
     the terms are those lower bounds and ``cost`` ≥ ``cutoff``. With ``cutoff`` = inf every term is exact.
+    ``complete`` is True exactly when the full cost is below ``cutoff``, whatever ``chunks`` (the shares the
+    work is dealt out in; numba's thread count for the calling thread should match it).
     """
     nf, m = skel0.shape[0], skel0.shape[1]
     n = keys0.shape[0]
@@ -364,16 +374,8 @@ def energy_terms(
             reg += x[c] * x[c]
             c += 1
     joints = skel.reshape(nf * m, 3)
-    grid, origin, step, box_lo, box_hi = world[13], world[14], world[15], world[16], world[17]
-
     qs, ts = linearize(keys, joints, d_lin, chain_p, chain_a, chain_t)
     n_lin = qs.shape[0]
-
-    hit_t = np.empty(MAX_HITS)
-    hit_tri = np.empty(MAX_HITS, np.int64)
-    hit_enter = np.empty(MAX_HITS, np.bool_)
-    stack = np.empty(STACK, np.int64)
-    finger = np.empty((m, 3))
 
     # Joint positions at the ends of the linear pieces: base frame (for E_r) and object frame.
     nj = nf * m
@@ -411,62 +413,149 @@ def energy_terms(
         return 0.0, 0.0, e_r, reg, fixed, False
     samples, seg_first, seg_n = _finger_samples(skel, d_sub)
 
-    # Which finger segments (per piece and time sample) and traced segments may collide: all of them
-    # without culling.
+    # Which finger segments (per piece, segment and time sample) and traced segments (per piece and finger
+    # sample) may collide: all of them without culling. A segment left unmarked is wholly outside, so a
+    # polyline's collision is the sum of its runs of marked segments (each run starts and ends outside).
     n_pieces = n_lin - 1
-    mark_u = np.full((n_pieces, nf, most), not cull)
-    mark_v = np.full(samples.shape[0], not cull)
+    n_seg = m - 1
+    mark_u = np.full((n_pieces, nf * n_seg, most), not cull)
+    mark_v = np.full((max(n_pieces, 1), samples.shape[0]), not cull)
+    # The work is dealt out in ``chunks`` interleaved shares (one per thread): the patches, the traced paths
+    # and the time samples are each independent of the others of their kind.
     if cull:
-        for s in range(n_pieces):
-            steps = piece_steps[s]
-            last = steps + 1 if s == n_lin - 2 else steps  # the final pose once, at the end
-            for f in range(nf):
-                for jj in range(m - 1):
-                    _mark_patch(
-                        obj_j, s, f * m + jj, f * m + jj + 1, grid, origin, step, box_lo, box_hi,
-                        mark_u[s, f], last, steps, mark_v, seg_first[f, jj], seg_n[f, jj], 0 if f + jj == 0 else -1,
-                    )  # fmt: skip
+        for c in nb.prange(chunks):
+            _mark_share(c, chunks, obj_j, piece_steps, seg_first, seg_n, nf, m, world, mark_u, mark_v)
 
     # E_t over the paths traced by finger samples through the linear pieces. Towards a cutoff the likely
     # larger values go first: E_t before E_g (most often the larger term on the evaluation set), the
-    # samples from the finger tips back (a tip ends on the object), the pieces from the grasp back.
-    path = np.empty((n_lin, 3))
-    e_t = 0.0
-    for i in range(samples.shape[0] - 1, -1, -1):
-        if not mark_v[i]:
-            continue  # the path misses the object in every piece: its collision is 0
-        for s in range(n_lin):
-            _apply(t_lin[s], samples[i], path[s])
-        inside, wrap = polyline_collision(world, path, n_lin, hit_t, hit_tri, hit_enter, stack)
-        if inside + wrap > e_t:
-            e_t = inside + wrap
-            if fixed + e_t >= cutoff:
-                return 0.0, e_t, e_r, reg, fixed + e_t, False
+    # samples from the finger tips back (a tip ends on the object).
+    part = np.zeros(chunks)
+    for c in nb.prange(chunks):
+        part[c] = _traced_max(c, chunks, samples, mark_v, t_lin, world, cutoff - fixed)
+    e_t = part.max()
+    if fixed + e_t >= cutoff:
+        return 0.0, e_t, e_r, reg, fixed + e_t, False
 
-    # E_g over the time samples. Within a piece the joints move on straight lines to within d_lin (that is
-    # how the pieces were cut), so the samples interpolate the pieces' end positions instead of running
-    # the kinematics again.
-    e_g = 0.0
-    for s in range(n_pieces - 1, -1, -1):
+    # E_g over the time samples, from the grasp back.
+    order_s, order_j = _time_samples(piece_steps)
+    limit = cutoff - fixed - e_t
+    for c in nb.prange(chunks):
+        part[c] = _fingers_max(c, chunks, order_s, order_j, piece_steps, obj_j, mark_u, nf, m, world, limit)
+    e_g = part.max()
+    cost = fixed + e_t + e_g
+    return e_g, e_t, e_r, reg, cost, cost < cutoff
+
+
+@nb.njit(cache=True)
+def _mark_share(c, chunks, obj_j, piece_steps, seg_first, seg_n, nf, m, world, mark_u, mark_v):
+    """:func:`_mark_patch` for the patches (finger segments) of every ``chunks``-th piece from piece c on
+    (whole pieces: the marks of one piece's patches share cache lines)."""
+    grid, origin, step, box_lo, box_hi = world[13], world[14], world[15], world[16], world[17]
+    n_seg = m - 1
+    n_pieces = piece_steps.shape[0]
+    for s in range(c, n_pieces, chunks):
         steps = piece_steps[s]
-        last = steps + 1 if s == n_lin - 2 else steps
+        last = steps + 1 if s == n_pieces - 1 else steps  # the final pose once, at the end
+        for f in range(nf):
+            for jj in range(n_seg):
+                _mark_patch(
+                    obj_j, s, f * m + jj, f * m + jj + 1, grid, origin, step, box_lo, box_hi,
+                    mark_u[s, f * n_seg + jj], last, steps, mark_v[s], seg_first[f, jj], seg_n[f, jj],
+                    0 if f + jj == 0 else -1,
+                )  # fmt: skip
+
+
+@nb.njit(cache=True)
+def _traced_max(c, chunks, samples, mark_v, t_lin, world, limit):
+    """Largest collision (m) of the paths traced through the poses ``t_lin`` (object frame) by every
+    ``chunks``-th finger sample, from the last one back; returns as soon as it reaches ``limit``."""
+    n_lin = t_lin.shape[0]
+    n_pieces = n_lin - 1
+    path = np.empty((n_lin, 3))
+    hit_t = np.empty(MAX_HITS)
+    hit_tri = np.empty(MAX_HITS, np.int64)
+    hit_enter = np.empty(MAX_HITS, np.bool_)
+    stack = np.empty(STACK, np.int64)
+    best = 0.0
+    for i in range(samples.shape[0] - 1 - c, -1, -chunks):
+        total = 0.0
+        s = 0
+        while s < n_pieces:
+            if not mark_v[s, i]:
+                s += 1
+                continue
+            end = s + 1
+            while end < n_pieces and mark_v[end, i]:
+                end += 1
+            for q in range(s, end + 1):
+                _apply(t_lin[q], samples[i], path[q - s])
+            inside, wrap = polyline_collision(world, path, end - s + 1, hit_t, hit_tri, hit_enter, stack)
+            total += inside + wrap
+            s = end
+        if total > best:
+            best = total
+            if best >= limit:
+                break
+    return best
+
+
+@nb.njit(cache=True)
+def _time_samples(piece_steps):
+    """(piece, step) of every E_g time sample, from the grasp back: u = step / piece_steps[piece]."""
+    n_pieces = piece_steps.shape[0]
+    total = 1
+    for s in range(n_pieces):
+        total += piece_steps[s]
+    order_s = np.empty(total, np.int64)
+    order_j = np.empty(total, np.int64)
+    k = 0
+    for s in range(n_pieces - 1, -1, -1):
+        last = piece_steps[s] + 1 if s == n_pieces - 1 else piece_steps[s]
         for j in range(last):
-            u = j / steps
-            total = 0.0
-            for f in range(nf):
-                if not mark_u[s, f, j]:
-                    continue  # this finger misses the object at this sample: its collision is 0
-                for jj in range(m):
-                    i = f * m + jj
+            order_s[k], order_j[k] = s, j
+            k += 1
+    return order_s[:k], order_j[:k]
+
+
+@nb.njit(cache=True)
+def _fingers_max(c, chunks, order_s, order_j, piece_steps, obj_j, mark_u, nf, m, world, limit):
+    """Largest summed collision (m) of the finger polylines at every ``chunks``-th time sample of
+    ``order_s``/``order_j`` from sample c on; returns as soon as it reaches ``limit``.
+
+    Within a piece the joints move on straight lines to within d_lin (that is how the pieces were cut), so
+    a sample interpolates the piece's end positions ``obj_j`` instead of running the kinematics again."""
+    n_seg = m - 1
+    finger = np.empty((m, 3))
+    hit_t = np.empty(MAX_HITS)
+    hit_tri = np.empty(MAX_HITS, np.int64)
+    hit_enter = np.empty(MAX_HITS, np.bool_)
+    stack = np.empty(STACK, np.int64)
+    best = 0.0
+    for t in range(c, order_s.shape[0], chunks):
+        s, j = order_s[t], order_j[t]
+        u = j / piece_steps[s]
+        total = 0.0
+        for f in range(nf):
+            jj = 0
+            while jj < n_seg:
+                if not mark_u[s, f * n_seg + jj, j]:
+                    jj += 1
+                    continue
+                end = jj + 1
+                while end < n_seg and mark_u[s, f * n_seg + end, j]:
+                    end += 1
+                for q in range(jj, end + 1):
+                    i = f * m + q
                     for k in range(3):
-                        finger[jj, k] = obj_j[s, i, k] + u * (obj_j[s + 1, i, k] - obj_j[s, i, k])
-                inside, wrap = polyline_collision(world, finger, m, hit_t, hit_tri, hit_enter, stack)
+                        finger[q - jj, k] = obj_j[s, i, k] + u * (obj_j[s + 1, i, k] - obj_j[s, i, k])
+                inside, wrap = polyline_collision(world, finger, end - jj + 1, hit_t, hit_tri, hit_enter, stack)
                 total += inside + wrap
-            if total > e_g:
-                e_g = total
-                if fixed + e_t + e_g >= cutoff:
-                    return e_g, e_t, e_r, reg, fixed + e_t + e_g, False
-    return e_g, e_t, e_r, reg, fixed + e_t + e_g, True
+                jj = end
+        if total > best:
+            best = total
+            if best >= limit:
+                break
+    return best
 
 
 @dataclass
@@ -501,6 +590,8 @@ class Objective:
             np.ascontiguousarray(start.skeleton, dtype=float), np.ascontiguousarray(start.keyframes, dtype=float)
         )
         self.params = params
+        # numba cannot start more threads than its pool holds (NUMBA_NUM_THREADS, the cores by default).
+        self.threads = max(1, min(int(params.threads), nb.config.NUMBA_NUM_THREADS))
         self.floor_z = float(floor_z)
         self.chain = kinematic_chain(robot or default_robot())
         self.t_obj_base = np.linalg.inv(np.asarray(t_base_object, dtype=float))
@@ -523,6 +614,8 @@ class Objective:
         ``cutoff``: stop as soon as the cost is known to be at least this (see :func:`energy_terms`); the
         terms are then lower bounds, ``cost`` ≥ ``cutoff`` and ``complete`` is False."""
         p = self.params
+        if nb.get_num_threads() != self.threads:  # the count is per calling thread
+            nb.set_num_threads(self.threads)
         e_g, e_t, e_r, reg, cost, complete = energy_terms(
             np.asarray(x, dtype=float),
             self.start.skeleton,
@@ -539,6 +632,7 @@ class Objective:
             p.lambda1,
             p.lambda2,
             float(cutoff),
+            self.threads,
         )
         return {"E_g": e_g, "E_t": e_t, "E_r": e_r, "L": reg, "cost": cost, "complete": complete}
 

@@ -1,5 +1,6 @@
 """The objective E_g + E_t + λ1·E_r + λ2·L on designs whose answer is known."""
 
+import dataclasses
 from itertools import pairwise
 
 import numpy as np
@@ -161,3 +162,26 @@ def test_cutoff_stops_at_a_lower_bound_of_the_cost(front_case):
                 assert early[k] <= full[k] + 1e-12
             cut += not early["complete"]
     assert cut >= 30  # the early stop does happen
+
+
+def test_threads_give_the_same_terms(front_case):
+    """Two threads sharing an evaluation (``traj.threads``) give every complete evaluation bit for bit, and
+    stop early exactly where one thread does (complete ⇔ cost < cutoff)."""
+    scene, world, design, _ = front_case
+    one = Objective(world, scene.T_base_object, design, PARAMS, scene.floor_z)
+    two = Objective(world, scene.T_base_object, design, dataclasses.replace(PARAMS, threads=2), scene.floor_z)
+    rng = np.random.default_rng(7)
+    xs = rng.uniform(2 * one.lower, 2 * one.upper, (60, one.dimension))
+    stopped = 0
+    for x in xs:
+        a, b = one.terms(x), two.terms(x)
+        assert a == b
+        cutoff = 0.5 * a["cost"]
+        a, b = one.terms(x, cutoff), two.terms(x, cutoff)
+        assert a["complete"] == b["complete"]
+        if b["complete"]:
+            assert a == b
+        else:
+            assert b["cost"] >= cutoff
+            stopped += 1
+    assert stopped >= 20

@@ -465,6 +465,18 @@ def _mark_share(c, chunks, obj_j, piece_steps, seg_first, seg_n, nf, m, world, m
                 )  # fmt: skip
 
 
+@nb.njit(cache=True, inline="always")
+def _next_run(marks, start, n):
+    """(first, end) of the next run of marked segments at or after segment ``start`` of ``n``: segments
+    first … end − 1, i.e. polyline points first … end; (n, n) when none is left."""
+    while start < n and not marks[start]:
+        start += 1
+    end = start
+    while end < n and marks[end]:
+        end += 1
+    return start, end
+
+
 @nb.njit(cache=True)
 def _traced_max(c, chunks, samples, mark_v, t_lin, world, limit):
     """Largest collision (m) of the paths traced through the poses ``t_lin`` (object frame) by every
@@ -479,19 +491,14 @@ def _traced_max(c, chunks, samples, mark_v, t_lin, world, limit):
     best = 0.0
     for i in range(samples.shape[0] - 1 - c, -1, -chunks):
         total = 0.0
-        s = 0
+        marks = mark_v[:, i]
+        s, end = _next_run(marks, 0, n_pieces)
         while s < n_pieces:
-            if not mark_v[s, i]:
-                s += 1
-                continue
-            end = s + 1
-            while end < n_pieces and mark_v[end, i]:
-                end += 1
             for q in range(s, end + 1):
                 _apply(t_lin[q], samples[i], path[q - s])
             inside, wrap = polyline_collision(world, path, end - s + 1, hit_t, hit_tri, hit_enter, stack)
             total += inside + wrap
-            s = end
+            s, end = _next_run(marks, end, n_pieces)
         if total > best:
             best = total
             if best >= limit:
@@ -536,21 +543,16 @@ def _fingers_max(c, chunks, order_s, order_j, piece_steps, obj_j, mark_u, nf, m,
         u = j / piece_steps[s]
         total = 0.0
         for f in range(nf):
-            jj = 0
+            marks = mark_u[s, f * n_seg : (f + 1) * n_seg, j]
+            jj, end = _next_run(marks, 0, n_seg)
             while jj < n_seg:
-                if not mark_u[s, f * n_seg + jj, j]:
-                    jj += 1
-                    continue
-                end = jj + 1
-                while end < n_seg and mark_u[s, f * n_seg + end, j]:
-                    end += 1
                 for q in range(jj, end + 1):
                     i = f * m + q
                     for k in range(3):
                         finger[q - jj, k] = obj_j[s, i, k] + u * (obj_j[s + 1, i, k] - obj_j[s, i, k])
                 inside, wrap = polyline_collision(world, finger, end - jj + 1, hit_t, hit_tri, hit_enter, stack)
                 total += inside + wrap
-                jj = end
+                jj, end = _next_run(marks, end, n_seg)
         if total > best:
             best = total
             if best >= limit:

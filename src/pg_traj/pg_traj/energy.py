@@ -57,8 +57,7 @@ import numpy as np
 
 from pg_core.params import TrajParams
 from pg_core.robot import UR5, default_robot
-from pg_traj.bvh import STACK
-from pg_traj.path_collision import MAX_HITS, CollisionWorld, point_bound, polyline_collision
+from pg_traj.path_collision import CollisionWorld, collision_scratch, point_bound, polyline_collision
 
 MAX_PIECES = 4096  # linear pieces of one trajectory (the subdivision stops refining when it is reached)
 MAX_DEPTH = 12  # halvings of one keyframe segment
@@ -484,10 +483,7 @@ def _traced_max(c, chunks, samples, mark_v, t_lin, world, limit):
     n_lin = t_lin.shape[0]
     n_pieces = n_lin - 1
     path = np.empty((n_lin, 3))
-    hit_t = np.empty(MAX_HITS)
-    hit_tri = np.empty(MAX_HITS, np.int64)
-    hit_enter = np.empty(MAX_HITS, np.bool_)
-    stack = np.empty(STACK, np.int64)
+    hit_t, hit_tri, hit_enter, stack = collision_scratch()
     best = 0.0
     for i in range(samples.shape[0] - 1 - c, -1, -chunks):
         total = 0.0
@@ -533,10 +529,7 @@ def _fingers_max(c, chunks, order_s, order_j, piece_steps, obj_j, mark_u, nf, m,
     a sample interpolates the piece's end positions ``obj_j`` instead of running the kinematics again."""
     n_seg = m - 1
     finger = np.empty((m, 3))
-    hit_t = np.empty(MAX_HITS)
-    hit_tri = np.empty(MAX_HITS, np.int64)
-    hit_enter = np.empty(MAX_HITS, np.bool_)
-    stack = np.empty(STACK, np.int64)
+    hit_t, hit_tri, hit_enter, stack = collision_scratch()
     best = 0.0
     for t in range(c, order_s.shape[0], chunks):
         s, j = order_s[t], order_j[t]

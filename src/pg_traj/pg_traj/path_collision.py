@@ -263,14 +263,18 @@ def polyline_collision(world, pts, n_pts, hit_t, hit_tri, hit_enter, stack):
     return inside_len, wrap
 
 
+@nb.njit(cache=True, inline="always")
+def collision_scratch():
+    """The scratch buffers (hit_t, hit_tri, hit_enter, stack) :func:`polyline_collision` takes; one set per
+    thread, reused over its polylines."""
+    return np.empty(MAX_HITS), np.empty(MAX_HITS, np.int64), np.empty(MAX_HITS, np.bool_), np.empty(STACK, np.int64)
+
+
 @nb.njit(cache=True)
 def _many(world, polylines, lengths):
     k = polylines.shape[0]
     out = np.empty((k, 2))
-    hit_t = np.empty(MAX_HITS)
-    hit_tri = np.empty(MAX_HITS, np.int64)
-    hit_enter = np.empty(MAX_HITS, np.bool_)
-    stack = np.empty(STACK, np.int64)
+    hit_t, hit_tri, hit_enter, stack = collision_scratch()
     for i in range(k):
         out[i, 0], out[i, 1] = polyline_collision(world, polylines[i], lengths[i], hit_t, hit_tri, hit_enter, stack)
     return out

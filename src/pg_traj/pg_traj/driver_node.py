@@ -95,7 +95,12 @@ TRAJECTORY_TOPIC = "/scaled_joint_trajectory_controller/joint_trajectory"
 STREAM_TOPIC = "/forward_position_controller/commands"
 MODES = ("trajectory", "stream")
 TRAJECTORY_POINT_RATE = 25.0  # Hz: points per second of a sent trajectory (the controller splines between)
-TRAJECTORY_LEAD = 0.05  # s: a trajectory's header stamp lies this far ahead, so it starts at a known time
+# s: a trajectory's header stamp lies this far ahead, so it starts at a known time. It must cover the time the
+# message takes to reach the controller: one that arrives after its stamp starts late there (sim_ur5) or jumps
+# ahead to catch up (joint_trajectory_controller), and the tracking error grows by the top speed times the
+# delay (1.5 rad/s x 0.1 s = 0.15 rad in a pick). 0.05 s left no room for a scheduling hiccup of the sender,
+# DDS or the receiver, which reach ~0.25 s on a loaded 2-core machine; 0.3 s delays each pick that much.
+TRAJECTORY_LEAD = 0.3
 # s: a stop trajectory's first point lies this far into the stop; the controller blends from the arm's state
 # at reception to it, which absorbs the (unknown) time the message took to arrive.
 STOP_BLEND = 0.2

@@ -9,7 +9,8 @@ the objective), the share of evaluations cut short ("cut %": stopped once their 
 population's worst, which CRS2 discards; see pg_traj.optimize._Tracker), evaluations per wall-clock second
 ("ev/s wall") and the seconds per candidate. The per-CPU-second figures are per core: with ``--threads 2``
 they count both threads' CPU time (spinning between evaluations included). A segment-query comparison of
-the numba BVH against trimesh's embree caster (``intersects_location`` with multiple hits) ends the report.
+the numba collision code (culling grid + triangle grid) against trimesh's embree caster (``intersects_location``
+with multiple hits) ends the report.
 
 Objects: the tests' fork-lift slot box and ring (hand-picked contacts), and evaluation-set objects with
 candidates from pg_grasp (``--grasp NAME ...``: the top ``--per-object`` candidates; ``NAME:R1,R2``: ranks
@@ -76,7 +77,7 @@ def cases(args):
 
 
 def segment_query_comparison(world, n: int = 20000) -> str:
-    """The same random segments near the surface through the numba BVH and through trimesh/embree."""
+    """The same random segments near the surface through pg_traj's collision code and through trimesh/embree."""
     rng = np.random.default_rng(0)
     mesh = world.surface.mesh
     lo, hi = mesh.bounds
@@ -93,7 +94,7 @@ def segment_query_comparison(world, n: int = 20000) -> str:
     mesh.ray.intersects_location(a, d / length[:, None], multiple_hits=True)
     theirs = time.process_time() - t
     return (
-        f"segment queries ({n} segments, all crossings): numba BVH + grid {ours * 1e6 / n:.2f} µs/segment "
+        f"segment queries ({n} segments, all crossings): pg_traj {ours * 1e6 / n:.2f} µs/segment "
         f"(inside + wrap-around included), trimesh/embree {theirs * 1e6 / n:.2f} µs/segment (crossings only)"
     )
 

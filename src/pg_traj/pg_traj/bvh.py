@@ -4,8 +4,8 @@ Everything is numba-compiled because the objective evaluates thousands of segmen
 ray casting (trimesh/embree) costs a fixed ~50 µs per call plus a re-cast per extra hit, which the profile
 showed to dominate. All inputs and outputs are in the mesh's own frame and units (metres here).
 
-Queries (all ``@njit`` functions taking a :class:`Bvh`'s arrays, so other kernels can call them):
-- :func:`segment_hits` — every crossing of a segment with the surface: parameter, triangle, entering or not.
+Queries (all ``@njit`` functions taking a :class:`Bvh`'s arrays, so other kernels can call them; the
+objective's segment crossings use :mod:`pg_traj.triangle_grid`, which shares :func:`tri_hit`):
 - :func:`first_hit` — the nearest crossing along a ray; tells inside from outside on a closed mesh.
 - :func:`closest_distance` — unsigned distance to the surface (bounded search).
 """
@@ -124,7 +124,7 @@ def _build(tri):
 
 
 @nb.njit(cache=True, inline="always")
-def _tri_hit(v0, e1, e2, i, ox, oy, oz, dx, dy, dz):
+def tri_hit(v0, e1, e2, i, ox, oy, oz, dx, dy, dz):
     """Möller–Trumbore, two-sided. Returns (t, det); t = inf on a miss. det > 0 ⇔ d·normal < 0 (entering)."""
     px = dy * e2[i, 2] - dz * e2[i, 1]
     py = dz * e2[i, 0] - dx * e2[i, 2]
@@ -175,92 +175,6 @@ def _box_hit(lo, hi, node, ox, oy, oz, ix, iy, iz, tmax):
 
 
 @nb.njit(cache=True)
-def segment_hits(lo, hi, left, right, first, count, v0, e1, e2, normal, a, b, out_t, out_tri, out_enter, stack):
-    """All crossings of the segment a→b ((3,) arrays) with the surface: see :func:`segment_hits_xyz`."""
-    return segment_hits_xyz(
-        lo,
-        hi,
-        left,
-        right,
-        first,
-        count,
-        v0,
-        e1,
-        e2,
-        normal,
-        a[0],
-        a[1],
-        a[2],
-        b[0],
-        b[1],
-        b[2],
-        out_t,
-        out_tri,
-        out_enter,
-        stack,
-    )
-
-
-@nb.njit(cache=True)
-def segment_hits_xyz(
-    lo, hi, left, right, first, count, v0, e1, e2, normal, ox, oy, oz, bx, by, bz, out_t, out_tri, out_enter, stack
-):
-    """All crossings of the segment (ox, oy, oz)→(bx, by, bz) with the surface, sorted along it.
-
-    Writes the parameters t ∈ [0, 1) (point = a + t·(b − a)), the reordered triangle index and whether the
-    segment enters there (goes against the outward normal) into the ``out_*`` buffers; returns the count
-    (at most the buffer length). Two hits at the same point on neighbouring triangles with the same
-    orientation are one crossing through a shared edge and are reported once. ``stack``: int64 scratch of
-    length ``STACK``.
-    """
-    dx, dy, dz = bx - ox, by - oy, bz - oz
-    ix, iy, iz = _inv(dx), _inv(dy), _inv(dz)
-    cap = out_t.shape[0]
-    n = 0
-    if not _box_hit(lo, hi, 0, ox, oy, oz, ix, iy, iz, 1.0):
-        return 0
-    stack[0] = 0
-    top = 1
-    while top > 0:
-        # Every node on the stack has a box the segment meets: children are tested before they are pushed.
-        top -= 1
-        node = stack[top]
-        c = count[node]
-        if c == 0:
-            a, b = left[node], right[node]
-            if _box_hit(lo, hi, a, ox, oy, oz, ix, iy, iz, 1.0):
-                stack[top] = a
-                top += 1
-            if _box_hit(lo, hi, b, ox, oy, oz, ix, iy, iz, 1.0):
-                stack[top] = b
-                top += 1
-            continue
-        for i in range(first[node], first[node] + c):
-            t, det = _tri_hit(v0, e1, e2, i, ox, oy, oz, dx, dy, dz)
-            if t >= 0.0 and t < 1.0 and n < cap:
-                out_t[n] = t
-                out_tri[n] = i
-                out_enter[n] = det > 0.0
-                n += 1
-    # Insertion sort: a segment crosses the surface a handful of times at most.
-    for i in range(1, n):
-        t, f, en = out_t[i], out_tri[i], out_enter[i]
-        j = i - 1
-        while j >= 0 and out_t[j] > t:
-            out_t[j + 1], out_tri[j + 1], out_enter[j + 1] = out_t[j], out_tri[j], out_enter[j]
-            j -= 1
-        out_t[j + 1], out_tri[j + 1], out_enter[j + 1] = t, f, en
-    length = np.sqrt(dx * dx + dy * dy + dz * dz)
-    m = 0
-    for i in range(n):
-        if m > 0 and (out_t[i] - out_t[m - 1]) * length < 1e-9 and out_enter[i] == out_enter[m - 1]:
-            continue
-        out_t[m], out_tri[m], out_enter[m] = out_t[i], out_tri[i], out_enter[i]
-        m += 1
-    return m
-
-
-@nb.njit(cache=True)
 def first_hit(lo, hi, left, right, first, count, v0, e1, e2, normal, o, d):
     """Nearest crossing of the ray o + t·d, t > 0: returns (t, reordered triangle or -1, entering)."""
     ox, oy, oz = o[0], o[1], o[2]
@@ -284,7 +198,7 @@ def first_hit(lo, hi, left, right, first, count, v0, e1, e2, normal, o, d):
             top += 2
             continue
         for i in range(first[node], first[node] + c):
-            t, det = _tri_hit(v0, e1, e2, i, ox, oy, oz, dx, dy, dz)
+            t, det = tri_hit(v0, e1, e2, i, ox, oy, oz, dx, dy, dz)
             if t > 0.0 and t < best:
                 best = t
                 best_i = i

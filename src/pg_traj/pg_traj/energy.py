@@ -245,7 +245,10 @@ def _finger_samples(skel, d_sub):
     total = 1
     for f in range(nf):
         for j in range(m - 1):
-            length = math.sqrt(((skel[f, j + 1] - skel[f, j]) ** 2).sum())
+            length = 0.0
+            for k in range(3):
+                length += (skel[f, j + 1, k] - skel[f, j, k]) ** 2
+            length = math.sqrt(length)
             seg_first[f, j] = total
             seg_n[f, j] = max(1, math.ceil(length / d_sub))
             total += seg_n[f, j]
@@ -257,7 +260,8 @@ def _finger_samples(skel, d_sub):
             ns = seg_n[f, j]
             for i in range(1, ns + 1):
                 u = i / ns
-                out[c] = skel[f, j] + u * (skel[f, j + 1] - skel[f, j])
+                for k in range(3):  # scalars: a row expression would allocate temporaries per point
+                    out[c, k] = skel[f, j, k] + u * (skel[f, j + 1, k] - skel[f, j, k])
                 c += 1
     return out, seg_first, seg_n
 
@@ -272,7 +276,9 @@ def _bilinear(obj_j, s, ia, ib, u, v, k):
 
 
 @nb.njit(cache=True)
-def _mark_patch(obj_j, s, ia, ib, grid, origin, step, box_lo, box_hi, mark_u, n_u, steps, mark_v, v_first, n_v, ffo):
+def _mark_patch(
+    obj_j, s, ia, ib, grid, origin, step, box_lo, box_hi, mark_u, n_u, steps, mark_v, v_first, n_v, ffo, stack, corner
+):
     """Mark what the patch swept by segment ia → ib over linear piece s may make collide.
 
     The patch is split into rectangles [u0, u1] × [v0, v1]; a rectangle's points lie in the convex hull of
@@ -283,12 +289,11 @@ def _mark_patch(obj_j, s, ia, ib, grid, origin, step, box_lo, box_hi, mark_u, n_
     shown free that way (R below ``PATCH_MIN``, or wholly inside) mark their time samples
     ``mark_u[j]`` (u = j/steps, j < n_u: the segment at that sample) and finger samples
     ``mark_v[v_first + i − 1]`` (v = i/n_v, i = 1 … n_v; v = 0 is ``mark_v[ffo]`` when ffo ≥ 0: the
-    sample's traced segment over this piece): only those segments are evaluated.
+    sample's traced segment over this piece): only those segments are evaluated. ``stack`` (PATCH_STACK, 4)
+    and ``corner`` (4, 3) are scratch.
     """
-    stack = np.empty((PATCH_STACK, 4))
     stack[0, 0], stack[0, 1], stack[0, 2], stack[0, 3] = 0.0, 1.0, 0.0, 1.0
     top = 1
-    corner = np.empty((4, 3))
     while top > 0:
         top -= 1
         u0, u1, v0, v1 = stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3]
@@ -417,8 +422,12 @@ def energy_terms(
     # polyline's collision is the sum of its runs of marked segments (each run starts and ends outside).
     n_pieces = n_lin - 1
     n_seg = m - 1
-    mark_u = np.full((n_pieces, nf * n_seg, most), not cull)
-    mark_v = np.full((max(n_pieces, 1), samples.shape[0]), not cull)
+    # np.zeros, not np.full: numba fills np.full element by element (~25 µs here), np.zeros with memset.
+    mark_u = np.zeros((n_pieces, nf * n_seg, most), np.bool_)
+    mark_v = np.zeros((max(n_pieces, 1), samples.shape[0]), np.bool_)
+    if not cull:
+        mark_u[:] = True
+        mark_v[:] = True
     # The work is dealt out in ``chunks`` interleaved shares (one per thread): the patches, the traced paths
     # and the time samples are each independent of the others of their kind.
     if cull:
@@ -452,6 +461,8 @@ def _mark_share(c, chunks, obj_j, piece_steps, seg_first, seg_n, nf, m, world, m
     grid, origin, step, box_lo, box_hi = world[13], world[14], world[15], world[16], world[17]
     n_seg = m - 1
     n_pieces = piece_steps.shape[0]
+    stack = np.empty((PATCH_STACK, 4))  # one scratch for the share's patches: numba allocations cost ~0.1 µs
+    corner = np.empty((4, 3))
     for s in range(c, n_pieces, chunks):
         steps = piece_steps[s]
         last = steps + 1 if s == n_pieces - 1 else steps  # the final pose once, at the end
@@ -460,7 +471,7 @@ def _mark_share(c, chunks, obj_j, piece_steps, seg_first, seg_n, nf, m, world, m
                 _mark_patch(
                     obj_j, s, f * m + jj, f * m + jj + 1, grid, origin, step, box_lo, box_hi,
                     mark_u[s, f * n_seg + jj], last, steps, mark_v[s], seg_first[f, jj], seg_n[f, jj],
-                    0 if f + jj == 0 else -1,
+                    0 if f + jj == 0 else -1, stack, corner,
                 )  # fmt: skip
 
 
@@ -483,7 +494,7 @@ def _traced_max(c, chunks, samples, mark_v, t_lin, world, limit):
     n_lin = t_lin.shape[0]
     n_pieces = n_lin - 1
     path = np.empty((n_lin, 3))
-    hit_t, hit_tri, hit_enter, stack = collision_scratch()
+    scratch = collision_scratch(world)
     best = 0.0
     for i in range(samples.shape[0] - 1 - c, -1, -chunks):
         total = 0.0
@@ -492,7 +503,7 @@ def _traced_max(c, chunks, samples, mark_v, t_lin, world, limit):
         while s < n_pieces:
             for q in range(s, end + 1):
                 _apply(t_lin[q], samples[i], path[q - s])
-            inside, wrap = polyline_collision(world, path, end - s + 1, hit_t, hit_tri, hit_enter, stack)
+            inside, wrap = polyline_collision(world, path, end - s + 1, scratch)
             total += inside + wrap
             s, end = _next_run(marks, end, n_pieces)
         if total > best:
@@ -529,7 +540,7 @@ def _fingers_max(c, chunks, order_s, order_j, piece_steps, obj_j, mark_u, nf, m,
     a sample interpolates the piece's end positions ``obj_j`` instead of running the kinematics again."""
     n_seg = m - 1
     finger = np.empty((m, 3))
-    hit_t, hit_tri, hit_enter, stack = collision_scratch()
+    scratch = collision_scratch(world)
     best = 0.0
     for t in range(c, order_s.shape[0], chunks):
         s, j = order_s[t], order_j[t]
@@ -543,7 +554,7 @@ def _fingers_max(c, chunks, order_s, order_j, piece_steps, obj_j, mark_u, nf, m,
                     i = f * m + q
                     for k in range(3):
                         finger[q - jj, k] = obj_j[s, i, k] + u * (obj_j[s + 1, i, k] - obj_j[s, i, k])
-                inside, wrap = polyline_collision(world, finger, end - jj + 1, hit_t, hit_tri, hit_enter, stack)
+                inside, wrap = polyline_collision(world, finger, end - jj + 1, scratch)
                 total += inside + wrap
                 jj, end = _next_run(marks, end, n_seg)
         if total > best:

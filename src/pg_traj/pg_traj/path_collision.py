@@ -11,9 +11,11 @@ the distance from p to the surface, and when ``r > 0`` the sign of the node is t
 with ``r_A + r_B > |AB|`` cannot touch the surface (a surface point P on it would give
 ``r_A + r_B ≤ |AP| + |PB|``), so it is wholly inside or wholly outside and needs no ray cast; failing that,
 a few sphere-tracing steps with the same bounds from both ends (``MARCH_STEPS``) often still cover a long
-segment that passes near, but not through, the surface, and shrink the part left to trace. The rest is
-traced against the BVH (:mod:`pg_traj.bvh`), which reports every crossing with its direction (entering or
-leaving, from the outward normals), so inside/outside follows the crossings rather than a hit-count parity.
+segment that passes near, but not through, the surface, and shrink the part left to trace. The rest, a
+few millimetres next to the surface, is traced through the cells of a triangle grid
+(:mod:`pg_traj.triangle_grid`), which reports every crossing with its direction (entering or leaving, from
+the outward normals), so inside/outside follows the crossings rather than a hit-count parity; the BVH
+(:mod:`pg_traj.bvh`) tells a polyline's first point's side when the grid cannot.
 
 Frame: the object frame of the surface (see :mod:`pg_traj.geodesic`), metres.
 """
@@ -27,8 +29,9 @@ import numba as nb
 import numpy as np
 import trimesh
 
-from pg_traj.bvh import STACK, Bvh, is_inside, mesh_bvh, segment_hits_xyz, signed_distance_grid
+from pg_traj.bvh import Bvh, is_inside, mesh_bvh, signed_distance_grid
 from pg_traj.geodesic import MAX_VERTICES, MC_VOXEL, OffsetSurface, cache_key, load_cached, offset_surface, store_cached
+from pg_traj.triangle_grid import TriangleGrid, grid_scratch, segment_hits_grid, triangle_grid
 
 GRID_STEP = 0.002  # m, culling grid spacing
 GRID_BAND = 0.03  # m, distances are stored up to this (and the grid reaches this far past the surface)
@@ -48,6 +51,7 @@ class CollisionWorld:
     grid: np.ndarray  # (nx, ny, nz) float32 signed distance, clamped to ±GRID_BAND
     grid_origin: np.ndarray  # (3,) position of node (0, 0, 0)
     grid_step: float
+    triangles: TriangleGrid  # the triangle lists the segment crossings are found with
 
     @property
     def kernel_args(self) -> tuple:
@@ -65,6 +69,7 @@ class CollisionWorld:
             float(self.grid_step),
             lo,
             hi,
+            *self.triangles.arrays,
         )
 
 
@@ -92,7 +97,7 @@ def collision_world(
         grid = signed_distance_grid(bvh, lo, step, shape, GRID_BAND)
         if use_cache:
             store_cached(name, grid=grid)
-    return CollisionWorld(surface, bvh, grid, lo, step)
+    return CollisionWorld(surface, bvh, grid, lo, step, triangle_grid(bvh))
 
 
 @nb.njit(cache=True, inline="always")
@@ -164,12 +169,12 @@ def _cover(ax, ay, az, bx, by, bz, length, ra, rb, grid, origin, step, box_lo, b
 
 
 @nb.njit(cache=True, inline="always")
-def polyline_collision(world, pts, n_pts, hit_t, hit_tri, hit_enter, stack):
+def polyline_collision(world, pts, n_pts, scratch):
     """Inside distance and wrap-around distance (m) of the polyline ``pts[:n_pts]`` (object frame).
 
-    ``world`` is :attr:`CollisionWorld.kernel_args`; ``hit_*`` are scratch buffers of equal length,
-    ``stack`` an int64 scratch buffer of length ``bvh.STACK``.
+    ``world`` is :attr:`CollisionWorld.kernel_args`; ``scratch`` is :func:`collision_scratch`'s.
     """
+    hit_t, hit_tri, hit_enter, stamp, queries = scratch
     lo, hi, left, right, first, count, v0, e1, e2, normal = (
         world[0],
         world[1],
@@ -192,6 +197,10 @@ def polyline_collision(world, pts, n_pts, hit_t, hit_tri, hit_enter, stack):
         world[16],
         world[17],
     )
+    t_origin, t_cell, t_nx, t_ny, t_nz, t_start, t_tris = (
+        world[18], world[19], world[20], world[21], world[22], world[23], world[24]
+    )  # fmt: skip
+    query = queries[0]
     inside_len = 0.0
     wrap = 0.0
     if n_pts < 2:
@@ -226,14 +235,15 @@ def polyline_collision(world, pts, n_pts, hit_t, hit_tri, hit_enter, stack):
             in_obj = side
         else:
             # Only the uncovered middle [lo_t, hi_t] can cross: trace that piece (short pieces visit few
-            # BVH nodes) and map its hits back to the whole segment's parameter.
+            # cells) and map its hits back to the whole segment's parameter.
             span = hi_t - lo_t
             dx, dy, dz = bx - ax, by - ay, bz - az
-            n = segment_hits_xyz(
-                lo, hi, left, right, first, count, v0, e1, e2, normal,
+            query += 1
+            n = segment_hits_grid(
+                t_origin, t_cell, t_nx, t_ny, t_nz, t_start, t_tris, v0, e1, e2, stamp, query,
                 ax + lo_t * dx, ay + lo_t * dy, az + lo_t * dz,
                 ax + hi_t * dx, ay + hi_t * dy, az + hi_t * dz,
-                hit_t, hit_tri, hit_enter, stack,
+                hit_t, hit_tri, hit_enter,
             )  # fmt: skip
             cursor = 0.0
             for h in range(n):
@@ -260,23 +270,26 @@ def polyline_collision(world, pts, n_pts, hit_t, hit_tri, hit_enter, stack):
         ra, ins_a = rb, ins_b
         if rb <= 0.0:
             ins_a = in_obj  # the crossings decided b's side
+    queries[0] = query
     return inside_len, wrap
 
 
 @nb.njit(cache=True, inline="always")
-def collision_scratch():
-    """The scratch buffers (hit_t, hit_tri, hit_enter, stack) :func:`polyline_collision` takes; one set per
-    thread, reused over its polylines."""
-    return np.empty(MAX_HITS), np.empty(MAX_HITS, np.int64), np.empty(MAX_HITS, np.bool_), np.empty(STACK, np.int64)
+def collision_scratch(world):
+    """The scratch :func:`polyline_collision` takes for ``world`` (:attr:`CollisionWorld.kernel_args`): the
+    hit buffers (t, triangle, entering), the triangle grid's stamps and the count of its queries so far; one
+    per thread, reused over its polylines."""
+    hits = np.empty(MAX_HITS), np.empty(MAX_HITS, np.int64), np.empty(MAX_HITS, np.bool_)
+    return hits[0], hits[1], hits[2], grid_scratch(world[6].shape[0]), np.zeros(1, np.int64)
 
 
 @nb.njit(cache=True)
 def _many(world, polylines, lengths):
     k = polylines.shape[0]
     out = np.empty((k, 2))
-    hit_t, hit_tri, hit_enter, stack = collision_scratch()
+    scratch = collision_scratch(world)
     for i in range(k):
-        out[i, 0], out[i, 1] = polyline_collision(world, polylines[i], lengths[i], hit_t, hit_tri, hit_enter, stack)
+        out[i, 0], out[i, 1] = polyline_collision(world, polylines[i], lengths[i], scratch)
     return out
 
 

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from pg_traj.bvh import STACK, mesh_bvh, segment_hits
+from pg_traj.bvh import mesh_bvh
 from pg_traj.path_collision import collision_world, path_collision
+from pg_traj.triangle_grid import MAX_CELLS, grid_scratch, segment_hits_grid, triangle_grid
 
 
 @pytest.fixture(scope="module")
@@ -57,20 +58,47 @@ def test_polyline_pairs_entry_and_exit_across_segments(cube_world):
     assert wrap[0] == pytest.approx(2.0 + 1.4, rel=0.05)
 
 
-def test_bvh_crossings_match_trimesh():
+def _grid_hits(grid, bvh, a, b):
+    """(count, sorted t) of segment a→b through the triangle grid."""
+    t, tri, enter = np.empty(16), np.empty(16, np.int64), np.empty(16, bool)
+    n = segment_hits_grid(*grid.arrays, bvh.v0, bvh.e1, bvh.e2, grid_scratch(len(bvh.v0)), 1, *a, *b, t, tri, enter)
+    return n, t[:n].copy(), enter[:n].copy()
+
+
+def _embree_hits(mesh, a, b):
+    length = np.linalg.norm(b - a)
+    u = (b - a) / length
+    loc, _, _ = mesh.ray.intersects_location(a[None], u[None], multiple_hits=True)
+    s = np.sort((loc - a) @ u)
+    return s[(s >= 0) & (s < length)] / length
+
+
+@pytest.mark.parametrize("cell", [None, 0.004, 0.02, 1e-6])
+def test_grid_crossings_match_trimesh(cell):
+    # Random segments through and near a sphere, axis-aligned ones, ones lying in the cell boundary planes
+    # (ties in the traversal) and ones starting and ending beyond the grid; cell 1e-6 m hits MAX_CELLS.
     sphere = trimesh.creation.icosphere(3, radius=0.05)
     bvh = mesh_bvh(sphere)
+    grid = triangle_grid(bvh, cell)
+    assert np.prod(grid.shape) <= MAX_CELLS
     rng = np.random.default_rng(1)
     a = rng.uniform(-0.08, 0.08, (300, 3))
     b = rng.uniform(-0.08, 0.08, (300, 3))
-    t, tri, enter, stack = np.empty(16), np.empty(16, np.int64), np.empty(16, bool), np.empty(STACK, np.int64)
-    ours = np.array([segment_hits(*bvh.arrays, a[i], b[i], t, tri, enter, stack) for i in range(len(a))])
-    length = np.linalg.norm(b - a, axis=1)
-    u = (b - a) / length[:, None]
-    loc, ray, _ = sphere.ray.intersects_location(a, u, multiple_hits=True)
-    within = np.einsum("ij,ij->i", loc - a[ray], u[ray]) < length[ray]
-    theirs = np.bincount(ray[within], minlength=len(a))
-    np.testing.assert_array_equal(ours, theirs)
+    b[:40] = a[:40]
+    b[:40, np.arange(40) % 3] += rng.uniform(-0.1, 0.1, 40)  # axis-aligned
+    k = rng.integers(0, int(grid.shape.min()), (40, 2))
+    for i in range(40):  # in the planes x = and y = a cell boundary
+        a[40 + i, :2] = b[40 + i, :2] = grid.origin[:2] + k[i] * grid.cell
+    a[80:100] = rng.uniform(-1.0, 1.0, (20, 3)) * 0.3
+    b[80:100] = -a[80:100]  # from beyond the grid to beyond it, most through the middle
+    for p, q in zip(a, b):
+        n, t, enter = _grid_hits(grid, bvh, p, q)
+        theirs = _embree_hits(sphere, p, q)
+        assert n == len(theirs)
+        np.testing.assert_allclose(t, theirs, atol=1e-9)
+        # Along a segment through a closed surface the crossings alternate, entering first from outside.
+        if n and np.linalg.norm(p) > 0.05:
+            assert enter[0] and (n < 2 or not enter[1])
 
 
 def test_inside_distance_matches_dense_sampling():

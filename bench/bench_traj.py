@@ -8,9 +8,11 @@ design, search and arm check) and inside the CRS2 search alone ("ev/s CRS": NLop
 the objective), the share of evaluations cut short ("cut %": stopped once their cost reached the CRS2
 population's worst, which CRS2 discards; see pg_traj.optimize._Tracker), evaluations per wall-clock second
 ("ev/s wall") and the seconds per candidate. The per-CPU-second figures are per core: with ``--threads 2``
-they count both threads' CPU time (spinning between evaluations included). A segment-query comparison of
-the numba collision code (culling grid + triangle grid) against trimesh's embree caster (``intersects_location``
-with multiple hits) ends the report.
+they count both threads' CPU time (spinning between evaluations included). Two reference lines end the
+report: NLopt's own cost per CRS2 evaluation at the population (a trivial objective, so all of it is the
+optimizer and its Python callback), and a segment-query comparison of the numba collision code (culling grid
++ triangle grid) against trimesh's embree caster (``intersects_location`` with multiple hits), which also
+tells how fast the machine runs at the time (its speed drifts by up to ~45 % here).
 
 Objects: the tests' fork-lift slot box and ring (hand-picked contacts), and evaluation-set objects with
 candidates from pg_grasp (``--grasp NAME ...``: the top ``--per-object`` candidates; ``NAME:R1,R2``: ranks
@@ -74,6 +76,27 @@ def cases(args):
                 yield obj, scene, [found.candidates[int(r)] for r in ranks.split(",")]
             else:
                 yield obj, scene, found.candidates[: args.per_object]
+
+
+def crs_overhead(population: int, dimension: int = 30, evaluations: int = 60000) -> str:
+    """CPU µs per evaluation that NLopt's GN_CRS2_LM spends outside a trivial objective: its trial step picks
+    the simplex's points by a sequential scan of the whole population (Vitter's method A, O(population))."""
+    import nlopt
+
+    opt = nlopt.opt(nlopt.GN_CRS2_LM, dimension)
+    nlopt.srand(0)
+    opt.set_lower_bounds(-np.ones(dimension))
+    opt.set_upper_bounds(np.ones(dimension))
+    opt.set_population(population)
+    opt.set_maxeval(population + evaluations)
+    opt.set_min_objective(lambda x, grad: float(x[0] * x[0] + x[1]))
+    t = time.process_time()
+    opt.optimize(np.zeros(dimension))
+    spent = time.process_time() - t
+    return (
+        f"NLopt CRS2 with a trivial objective, population {population}, {dimension} dimensions: "
+        f"{spent * 1e6 / opt.get_numevals():.1f} µs per evaluation (optimizer + Python callback)"
+    )
 
 
 def segment_query_comparison(world, n: int = 20000) -> str:
@@ -153,6 +176,7 @@ def main() -> None:
                 flush=True,
             )
             world_s = 0.0
+    print(crs_overhead(params.population))
     if last_world is not None:
         print(segment_query_comparison(last_world))
 

@@ -276,9 +276,7 @@ def _bilinear(obj_j, s, ia, ib, u, v, k):
 
 
 @nb.njit(cache=True)
-def _mark_patch(
-    obj_j, s, ia, ib, grid, origin, step, box_lo, box_hi, mark_u, n_u, steps, mark_v, v_first, n_v, ffo, stack, corner
-):
+def _mark_patch(obj_j, s, ia, ib, grid, origin, step, box_lo, box_hi, mark_u, n_u, steps, mark_v, v_first, n_v, ffo):
     """Mark what the patch swept by segment ia → ib over linear piece s may make collide.
 
     The patch is split into rectangles [u0, u1] × [v0, v1]; a rectangle's points lie in the convex hull of
@@ -289,11 +287,12 @@ def _mark_patch(
     shown free that way (R below ``PATCH_MIN``, or wholly inside) mark their time samples
     ``mark_u[j]`` (u = j/steps, j < n_u: the segment at that sample) and finger samples
     ``mark_v[v_first + i − 1]`` (v = i/n_v, i = 1 … n_v; v = 0 is ``mark_v[ffo]`` when ffo ≥ 0: the
-    sample's traced segment over this piece): only those segments are evaluated. ``stack`` (PATCH_STACK, 4)
-    and ``corner`` (4, 3) are scratch.
+    sample's traced segment over this piece): only those segments are evaluated.
     """
+    stack = np.empty((PATCH_STACK, 4))
     stack[0, 0], stack[0, 1], stack[0, 2], stack[0, 3] = 0.0, 1.0, 0.0, 1.0
     top = 1
+    corner = np.empty((4, 3))
     while top > 0:
         top -= 1
         u0, u1, v0, v1 = stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3]
@@ -422,12 +421,8 @@ def energy_terms(
     # polyline's collision is the sum of its runs of marked segments (each run starts and ends outside).
     n_pieces = n_lin - 1
     n_seg = m - 1
-    # np.zeros, not np.full: numba fills np.full element by element (~25 µs here), np.zeros with memset.
-    mark_u = np.zeros((n_pieces, nf * n_seg, most), np.bool_)
-    mark_v = np.zeros((max(n_pieces, 1), samples.shape[0]), np.bool_)
-    if not cull:
-        mark_u[:] = True
-        mark_v[:] = True
+    mark_u = np.full((n_pieces, nf * n_seg, most), not cull)
+    mark_v = np.full((max(n_pieces, 1), samples.shape[0]), not cull)
     # The work is dealt out in ``chunks`` interleaved shares (one per thread): the patches, the traced paths
     # and the time samples are each independent of the others of their kind.
     if cull:
@@ -461,8 +456,6 @@ def _mark_share(c, chunks, obj_j, piece_steps, seg_first, seg_n, nf, m, world, m
     grid, origin, step, box_lo, box_hi = world[13], world[14], world[15], world[16], world[17]
     n_seg = m - 1
     n_pieces = piece_steps.shape[0]
-    stack = np.empty((PATCH_STACK, 4))  # one scratch for the share's patches: numba allocations cost ~0.1 µs
-    corner = np.empty((4, 3))
     for s in range(c, n_pieces, chunks):
         steps = piece_steps[s]
         last = steps + 1 if s == n_pieces - 1 else steps  # the final pose once, at the end
@@ -471,7 +464,7 @@ def _mark_share(c, chunks, obj_j, piece_steps, seg_first, seg_n, nf, m, world, m
                 _mark_patch(
                     obj_j, s, f * m + jj, f * m + jj + 1, grid, origin, step, box_lo, box_hi,
                     mark_u[s, f * n_seg + jj], last, steps, mark_v[s], seg_first[f, jj], seg_n[f, jj],
-                    0 if f + jj == 0 else -1, stack, corner,
+                    0 if f + jj == 0 else -1,
                 )  # fmt: skip
 
 

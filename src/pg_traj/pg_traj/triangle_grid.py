@@ -26,7 +26,7 @@ import numpy as np
 
 from pg_traj.bvh import Bvh, tri_hit
 
-CELL_PER_EDGE = 0.55  # cell side / mean triangle edge (0.4-0.7 within a few % on the evaluation set)
+CELL_PER_EDGE = 0.55  # cell side / mean triangle edge (0.25-0.7 within a few % on the evaluation set)
 MAX_CELLS = 4_000_000  # the cells grow to stay under this many
 LIST_EPS = 1e-7  # m: listing margin against rounding in the traversal
 
@@ -130,6 +130,18 @@ def _clip(o, d, lo, hi, t0, t1):
     return max(t0, min(a, b)), min(t1, max(a, b))
 
 
+@nb.njit(cache=True, inline="always")
+def _axis_start(o, d, lo, index, cell):
+    """(step ±1 or 0 when parallel, t of the next cell boundary, t between boundaries) along one axis of
+    the traversal from cell ``index``."""
+    if d == 0.0:
+        return 0, 1e300, 1e300
+    r = 1.0 / d
+    if d > 0.0:
+        return 1, (lo + (index + 1) * cell - o) * r, cell * r
+    return -1, (lo + index * cell - o) * r, -cell * r
+
+
 @nb.njit(cache=True)
 def segment_hits_grid(
     origin, cell, nx, ny, nz, start, tris, v0, e1, e2, stamp, query, ox, oy, oz, bx, by, bz, out_t, out_tri, out_enter
@@ -141,8 +153,7 @@ def segment_hits_grid(
     count (at most the buffer length; see :func:`sort_hits`). ``origin``, ``cell``, ``nx``, ``ny``, ``nz``,
     ``start``, ``tris``: :attr:`TriangleGrid.arrays`; ``v0``, ``e1``, ``e2``: the BVH's triangle arrays;
     ``stamp``: :func:`grid_scratch` of the triangle count, and ``query`` a number above every earlier
-    query's with that buffer (held by the caller: a counter in memory, read and written per query, costs
-    ~5 % of a query).
+    query's with that buffer (the caller counts them).
     """
     dx, dy, dz = bx - ox, by - oy, bz - oz
     hx, hy, hz = origin[0] + nx * cell, origin[1] + ny * cell, origin[2] + nz * cell
@@ -163,26 +174,9 @@ def segment_hits_grid(
     i = min(nx - 1, max(0, math.floor((px - origin[0]) / cell)))
     j = min(ny - 1, max(0, math.floor((py - origin[1]) / cell)))
     k = min(nz - 1, max(0, math.floor((pz - origin[2]) / cell)))
-    # Per axis: the step (±1 cell, 0 when parallel), t at the next cell boundary, t between boundaries.
-    big = 1e300
-    si, tx, sx = 0, big, big
-    if dx != 0.0:
-        r = 1.0 / dx
-        si = 1 if dx > 0.0 else -1
-        tx = (origin[0] + (i + (si > 0)) * cell - ox) * r
-        sx = abs(cell * r)
-    sj, ty, sy = 0, big, big
-    if dy != 0.0:
-        r = 1.0 / dy
-        sj = 1 if dy > 0.0 else -1
-        ty = (origin[1] + (j + (sj > 0)) * cell - oy) * r
-        sy = abs(cell * r)
-    sk, tz, sz = 0, big, big
-    if dz != 0.0:
-        r = 1.0 / dz
-        sk = 1 if dz > 0.0 else -1
-        tz = (origin[2] + (k + (sk > 0)) * cell - oz) * r
-        sz = abs(cell * r)
+    si, tx, sx = _axis_start(ox, dx, origin[0], i, cell)
+    sj, ty, sy = _axis_start(oy, dy, origin[1], j, cell)
+    sk, tz, sz = _axis_start(oz, dz, origin[2], k, cell)
     cap = out_t.shape[0]
     n = 0
     c = (i * ny + j) * nz + k

@@ -1,0 +1,5 @@
+"""Topology optimization of the gripper body."""
+
+from pg_core.cache import configure_numba
+
+configure_numba()  # before any module with cached numba kernels is imported

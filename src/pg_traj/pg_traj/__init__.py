@@ -1,0 +1,5 @@
+"""Trajectory and skeleton co-optimization (issue 4)."""
+
+from pg_core.cache import configure_numba
+
+configure_numba()  # before any module with cached numba kernels is imported

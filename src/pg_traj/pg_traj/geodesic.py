@@ -27,7 +27,6 @@ import math
 import os
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import trimesh
@@ -36,6 +35,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 from skimage.measure import marching_cubes
 
+from pg_core.cache import cache_dir
 from pg_core.mesh import mesh_hash
 from pg_traj.bvh import mesh_bvh, signed_distance_grid
 
@@ -44,11 +44,6 @@ MC_VOXEL = 0.001  # m: the authors' marching-cubes grid for the offset
 MC_MAX_NODES = 6_000_000  # the grid coarsens for large objects to stay under this many nodes
 REMESH_ITERATIONS = 5
 CACHE_VERSION = 1
-
-
-def cache_dir() -> Path:
-    """Folder of the on-disk cache: ``$PG_CACHE_DIR`` or ``~/.cache/passive-gripper``."""
-    return Path(os.environ.get("PG_CACHE_DIR", Path.home() / ".cache" / "passive-gripper"))
 
 
 def cache_key(mesh: trimesh.Trimesh, *params: object) -> str:

@@ -1,17 +1,17 @@
 """Benchmark of the trajectory + skeleton co-optimization (pg_traj), at the paper's defaults.
 
-Per object and grasp candidate it prints: the world build time (offset surface, geodesic table, culling
-grid; cached on disk afterwards), objective evaluations per CPU-second at the start design (x = 0) and at
-random points of the search box (what CRS's initial population costs), and for the full CRS2 run the
-evaluations to success, the evaluations per CPU-second over the whole candidate ("ev/s run": initial
-design, search and arm check) and inside the CRS2 search alone ("ev/s CRS": NLopt, the Python callback and
-the objective), the share of evaluations cut short ("cut %": stopped once their cost reached the CRS2
-population's worst, which CRS2 discards; see pg_traj.optimize._Tracker), evaluations per wall-clock second
-("ev/s wall") and the seconds per candidate. The per-CPU-second figures are per core: with ``--threads 2``
-they count both threads' CPU time (spinning between evaluations included). Two reference lines end the
-report: NLopt's own cost per CRS2 evaluation at the population (a trivial objective, so all of it is the
-optimizer and its Python callback), and a segment-query comparison of the numba collision code (culling grid
-+ triangle grid) against trimesh's embree caster (``intersects_location`` with multiple hits), which also
+Per object and grasp candidate it prints: the world build time (offset surface, geodesic table, culling grid;
+cached on disk afterwards), objective evaluations per CPU-second at the start design (x = 0) and at random
+points of the search box (what CRS's initial population costs), and for the full CRS2 run the evaluations to
+success, the evaluations per CPU-second over the whole candidate ("ev/s run": initial design, search and arm
+check) and inside the CRS2 search alone ("ev/s CRS": pg_traj.crs2 and the objective), the share of evaluations
+cut short ("cut %": stopped once their cost reached the CRS2 population's worst, which CRS2 discards; see
+pg_traj.crs2), evaluations per wall-clock second ("ev/s wall") and the seconds per candidate. The per-CPU-
+second figures are per core: with ``--threads 2`` they count both threads' CPU time (spinning between
+evaluations included). Two reference lines end the report: the CRS2 overhead at the population (NLopt's own
+cost per evaluation with a trivial objective, so all of it is the optimizer and its Python callback, beside
+the trial step of pg_traj.crs2, its port), and a segment-query comparison of the numba collision code (culling
+grid + triangle grid) against trimesh's embree caster (``intersects_location`` with multiple hits), which also
 tells how fast the machine runs at the time (its speed drifts by up to ~45 % here).
 
 Objects: the tests' fork-lift slot box and ring (hand-picked contacts), and evaluation-set objects with
@@ -30,6 +30,7 @@ import sys
 import time
 from pathlib import Path
 
+import numba as nb
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -39,6 +40,7 @@ sys.path.insert(0, str(ROOT / "src" / "pg_traj" / "test"))
 sys.path.insert(0, str(ROOT / "bench" / "objects"))
 
 from pg_core.params import Params  # noqa: E402
+from pg_traj.crs2 import mt_seed, random_trial  # noqa: E402
 from pg_traj.energy import Objective  # noqa: E402
 from pg_traj.initialize import initial_design  # noqa: E402
 from pg_traj.optimize import optimize_candidate  # noqa: E402
@@ -79,8 +81,9 @@ def cases(args):
 
 
 def crs_overhead(population: int, dimension: int = 30, evaluations: int = 60000) -> str:
-    """CPU µs per evaluation that NLopt's GN_CRS2_LM spends outside a trivial objective: its trial step picks
-    the simplex's points by a sequential scan of the whole population (Vitter's method A, O(population))."""
+    """CPU µs per evaluation of NLopt's GN_CRS2_LM outside a trivial objective (what pg_traj.crs2 replaced:
+    Vitter's method A scans the whole population for each trial, and each evaluation is a Python callback),
+    beside the port's trial step with NLopt's sampling and with Floyd's (its default)."""
     import nlopt
 
     opt = nlopt.opt(nlopt.GN_CRS2_LM, dimension)
@@ -93,10 +96,27 @@ def crs_overhead(population: int, dimension: int = 30, evaluations: int = 60000)
     t = time.process_time()
     opt.optimize(np.zeros(dimension))
     spent = time.process_time() - t
+    ps = np.random.default_rng(0).uniform(-1.0, 1.0, (population, dimension))
+    lb, ub = -np.ones(dimension), np.ones(dimension)
+    trial = {}
+    for exact in (True, False):
+        _trials(mt_seed(0), ps, lb, ub, exact, 10)
+        t = time.process_time()
+        _trials(mt_seed(0), ps, lb, ub, exact, evaluations)
+        trial[exact] = (time.process_time() - t) * 1e6 / evaluations
     return (
-        f"NLopt CRS2 with a trivial objective, population {population}, {dimension} dimensions: "
-        f"{spent * 1e6 / opt.get_numevals():.1f} µs per evaluation (optimizer + Python callback)"
+        f"CRS2 overhead, population {population}, {dimension} dimensions: NLopt with a trivial objective "
+        f"{spent * 1e6 / opt.get_numevals():.1f} µs per evaluation (optimizer + Python callback); "
+        f"pg_traj.crs2's trial step {trial[True]:.2f} µs with NLopt's sampling, {trial[False]:.2f} µs with Floyd's"
     )
+
+
+@nb.njit
+def _trials(mt, ps, lb, ub, exact, count):
+    x, pick = np.empty(ps.shape[1]), np.empty(ps.shape[1], np.int64)
+    for i in range(count):
+        random_trial(mt, ps, i % ps.shape[0], x, lb, ub, exact, pick)
+    return x
 
 
 def segment_query_comparison(world, n: int = 20000) -> str:

@@ -42,7 +42,7 @@ one per thread (``traj.threads``; numba's ``prange``): the value does not depend
 only where a candidate has the cores to itself, since numba's OpenMP workers spin between evaluations.
 
 An evaluation may be given a ``cutoff``: CRS2 discards any trial whose cost is not below its population's
-worst, so the optimizer passes that worst (:class:`pg_traj.optimize._Tracker`) and the kernel returns as
+worst, so the optimizer passes that worst (:mod:`pg_traj.crs2`) and the kernel returns as
 soon as the terms found so far (each only grows) add up to it. The cheap terms (L, E_r) come first, then
 the collision terms in the order that tends to reach the cutoff soonest.
 """
@@ -450,6 +450,16 @@ def energy_terms(
 
 
 @nb.njit(cache=True)
+def evaluate(x, inputs, cutoff, chunks):
+    """:func:`energy_terms` with its arguments between x and ``cutoff`` in one tuple
+    (:attr:`Objective.inputs`), for compiled callers (:func:`pg_traj.crs2.advance`)."""
+    a = inputs
+    return energy_terms(
+        x, a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13], a[14], cutoff, chunks
+    )
+
+
+@nb.njit(cache=True)
 def _mark_share(c, chunks, obj_j, piece_steps, seg_first, seg_n, nf, m, world, mark_u, mark_v):
     """:func:`_mark_patch` for the patches (finger segments) of every ``chunks``-th piece from piece c on
     (whole pieces: the marks of one piece's patches share cache lines)."""
@@ -582,18 +592,11 @@ class Objective:
         robot: UR5 | None = None,
         cull: bool = True,
     ) -> None:
-        self.world = world
-        self.cull = cull
-        self.args = world.kernel_args
         self.start = Design(
             np.ascontiguousarray(start.skeleton, dtype=float), np.ascontiguousarray(start.keyframes, dtype=float)
         )
-        self.params = params
         # numba cannot start more threads than its pool holds (NUMBA_NUM_THREADS, the cores by default).
         self.threads = max(1, min(int(params.threads), nb.config.NUMBA_NUM_THREADS))
-        self.floor_z = float(floor_z)
-        self.chain = kinematic_chain(robot or default_robot())
-        self.t_obj_base = np.linalg.inv(np.asarray(t_base_object, dtype=float))
         m = self.start.skeleton.shape[1]
         n = self.start.keyframes.shape[0]
         self.n_finger = 3 * (m - 2) * 3
@@ -602,6 +605,22 @@ class Objective:
             [np.full(self.n_finger, params.finger_joint_bound), np.tile(np.deg2rad(params.keyframe_bounds_deg), n - 2)]
         )
         self.lower, self.upper = -bound, bound
+        p = params
+        self.inputs = (
+            self.start.skeleton,
+            self.start.keyframes,
+            *kinematic_chain(robot or default_robot()),
+            np.linalg.inv(np.asarray(t_base_object, dtype=float)),
+            float(floor_z),
+            float(p.floor_clearance),
+            float(p.skeleton_floor_clearance),
+            float(p.d_sub),
+            float(p.d_lin),
+            world.kernel_args,
+            bool(cull),
+            float(p.lambda1),
+            float(p.lambda2),
+        )  # energy_terms' arguments between x and cutoff
 
     @property
     def dimension(self) -> int:
@@ -612,26 +631,10 @@ class Objective:
 
         ``cutoff``: stop as soon as the cost is known to be at least this (see :func:`energy_terms`); the
         terms are then lower bounds, ``cost`` ≥ ``cutoff`` and ``complete`` is False."""
-        p = self.params
         if nb.get_num_threads() != self.threads:  # the count is per calling thread
             nb.set_num_threads(self.threads)
         e_g, e_t, e_r, reg, cost, complete = energy_terms(
-            np.asarray(x, dtype=float),
-            self.start.skeleton,
-            self.start.keyframes,
-            *self.chain,
-            self.t_obj_base,
-            self.floor_z,
-            p.floor_clearance,
-            p.skeleton_floor_clearance,
-            p.d_sub,
-            p.d_lin,
-            self.args,
-            self.cull,
-            p.lambda1,
-            p.lambda2,
-            float(cutoff),
-            self.threads,
+            np.asarray(x, dtype=float), *self.inputs, float(cutoff), self.threads
         )
         return {"E_g": e_g, "E_t": e_t, "E_r": e_r, "L": reg, "cost": cost, "complete": complete}
 

@@ -1,15 +1,13 @@
 """Search for a collision-free skeleton + insert trajectory for one grasp candidate (issue 4 point 4).
 
-NLopt's controlled random search with local mutation (``GN_CRS2_LM``) minimises
-:class:`pg_traj.energy.Objective` over the box bounds (intermediate finger joints ±``finger_joint_bound``
-metres, intermediate keyframe joints ±``keyframe_bounds_deg``), with the population, the relative tolerance
-(``rtol``, on the objective value as the authors' release sets it), the evaluation and time budgets of
-:class:`pg_core.params.TrajParams`, seeded with ``nlopt.srand(seed)`` so that a run repeats exactly.
+Controlled random search with local mutation (CRS2-LM: NLopt's ``GN_CRS2_LM`` ported to numba,
+:mod:`pg_traj.crs2`) minimises :class:`pg_traj.energy.Objective` over the box bounds (intermediate finger
+joints ±``finger_joint_bound`` metres, intermediate keyframe joints ±``keyframe_bounds_deg``), with the
+population, the relative tolerance (``rtol``, on the objective value as the authors' release sets it), the
+evaluation and time budgets and the seed of :class:`pg_core.params.TrajParams`: a run repeats exactly.
 
 It stops as soon as an evaluation has E_g = E_t = E_r = 0 (a collision-free design; L may be non-zero),
-when ``should_stop()`` says so (a cancel), or when NLopt's own criteria end it; the best design seen is kept
-here because a forced stop does not return NLopt's. The early stop uses ``opt.force_stop()`` from inside
-the objective rather than raising ``nlopt.ForcedStop`` there (see ``_Tracker._stop``). The whole UR5 is
+when ``should_stop()`` says so (a cancel), or when CRS2's own criteria end it. The whole UR5 is
 then checked along the trajectory (:mod:`pg_traj.arm_check`): a design whose arm touches the object or the
 floor is not a success; nor is one on whose way in the object passes deeper than ``contact_sweep`` through a
 contact point, where its pad will be (:mod:`pg_traj.contact_sweep`).
@@ -18,13 +16,10 @@ contact point, where its pad will be (:mod:`pg_traj.contact_sweep`).
 from __future__ import annotations
 
 import dataclasses
-import heapq
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
-import nlopt
 import numpy as np
 
 from pg_core.errors import ErrorCode, PgError
@@ -34,16 +29,10 @@ from pg_core.scene import Scene
 from pg_core.transforms import invert, transform_points
 from pg_traj.arm_check import arm_clearance
 from pg_traj.contact_sweep import contact_depth
+from pg_traj.crs2 import ProgressFn, Search, StopFn, crs2_lm
 from pg_traj.energy import Design, Objective
 from pg_traj.initialize import initial_design
 from pg_traj.path_collision import CollisionWorld, collision_world
-
-ProgressFn = Callable[[int, float, dict, float], None]  # (evaluations, best cost, best terms, elapsed s)
-StopFn = Callable[[], bool]
-
-PROGRESS_PERIOD = 0.5  # s between progress calls (the node needs one at least every second)
-STOP_POLL = 0.05  # s between should_stop() calls
-HISTORY_PERIOD = 100  # evaluations between history entries (improvements are always recorded)
 
 
 @dataclass
@@ -72,92 +61,9 @@ class TrajResult:
     canceled: bool = False
     history: list = field(default_factory=list)
     search_cpu_s: float = math.nan  # CPU seconds of this process inside the CRS2 search (NLopt + evaluations)
-    cut_short: int = 0  # evaluations stopped once their cost reached the population's worst (see _Tracker)
+    cut_short: int = 0  # evaluations stopped once their cost reached the population's worst (see crs2)
     tip_evaluations: int = 0  # of ``evaluations``, those of the finger-tip pre-search (see tip_search)
     contact_depth: float = math.nan  # m the object passes through a contact on the way in (see contact_sweep)
-
-
-class _Tracker:
-    """Objective wrapper: keeps the best point, the history, calls progress and stops NLopt early.
-
-    It also mirrors CRS2's population costs (NLopt's crs.c: the first ``population`` evaluations form it;
-    afterwards a trial is kept, replacing the worst member, only when its cost is below the worst's) and
-    passes the worst as the objective's ``cutoff``: a trial that cannot beat it is discarded by CRS2
-    whatever its exact cost, so its evaluation stops once its cost is known to be at least that
-    (:func:`pg_traj.energy.energy_terms`). CRS2 then takes exactly the decisions, hence visits exactly
-    the points, of a run with full evaluations (a test compares both).
-    """
-
-    def __init__(
-        self,
-        objective: Objective,
-        progress: ProgressFn | None,
-        should_stop: StopFn | None,
-        start: float,
-        population: int = 0,
-    ):
-        self.objective = objective
-        self.population = population
-        self._members: list[float] = []  # the population's costs, negated (a max-heap)
-        self.cut_short = 0  # evaluations stopped at the cutoff
-        self.progress = progress
-        self.should_stop = should_stop
-        self.start = start
-        self.evals = 0
-        self.best_cost = math.inf
-        self.best_x = np.zeros(objective.dimension)
-        self.best_terms: dict = {}
-        self.history: list[tuple[int, float]] = []
-        self.solved = False
-        self.search_cpu_s = math.nan
-        self.canceled = False
-        self.stopped = False
-        self.opt: nlopt.opt | None = None
-        self._next_progress = start + PROGRESS_PERIOD
-        self._next_poll = start
-
-    def _stop(self) -> None:
-        # NLopt's Python wrapper turns an exception raised here into a forced stop, but evaluates points
-        # already queued with the exception still set (a SystemError in the CRS start-up loop); asking for
-        # the stop instead ends the run the same way, and later calls return at once.
-        self.stopped = True
-        if self.opt is not None:
-            self.opt.force_stop()
-
-    def __call__(self, x: np.ndarray, grad: np.ndarray) -> float:
-        if self.stopped:
-            return self.best_cost
-        full = 0 < self.population <= len(self._members)
-        cutoff = -self._members[0] if full else math.inf
-        terms = self.objective.terms(x, cutoff)
-        self.evals += 1
-        cost = terms["cost"]
-        if full and cost < cutoff:
-            heapq.heapreplace(self._members, -cost)
-        elif len(self._members) < self.population:
-            heapq.heappush(self._members, -cost)
-        # A cut-short evaluation's cost is at least the worst member's: CRS2 discards it.
-        self.cut_short += not terms["complete"]
-        if terms["complete"] and cost < self.best_cost:
-            self.best_cost, self.best_x, self.best_terms = cost, x.copy(), terms
-            self.history.append((self.evals, cost))
-        elif self.evals % HISTORY_PERIOD == 0:
-            self.history.append((self.evals, self.best_cost))
-        if terms["complete"] and terms["E_g"] == 0.0 and terms["E_t"] == 0.0 and terms["E_r"] == 0.0:
-            self.solved = True
-            self.best_cost, self.best_x, self.best_terms = cost, x.copy(), terms
-            self._stop()
-            return cost
-        now = time.monotonic()
-        if self.progress is not None and now >= self._next_progress:
-            self._next_progress = now + PROGRESS_PERIOD
-            self.progress(self.evals, self.best_cost, self.best_terms, now - self.start)
-        if self.should_stop is not None and now >= self._next_poll:
-            self._next_poll = now + STOP_POLL
-            if self.should_stop():
-                self.canceled = True
-                self._stop()
-        return cost
 
 
 def run_crs(
@@ -165,34 +71,19 @@ def run_crs(
     params: TrajParams,
     progress: ProgressFn | None = None,
     should_stop: StopFn | None = None,
-) -> _Tracker:
-    """Minimise ``objective`` from x = 0 with CRS2-LM; returns the tracker with the best point."""
-    start = time.monotonic()
-    tracker = _Tracker(objective, progress, should_stop, start, int(params.population))
-    opt = nlopt.opt(nlopt.GN_CRS2_LM, objective.dimension)
-    nlopt.srand(int(params.seed))
-    opt.set_lower_bounds(objective.lower)
-    opt.set_upper_bounds(objective.upper)
-    opt.set_population(int(params.population))
-    opt.set_ftol_rel(float(params.rtol))
-    opt.set_maxeval(int(params.max_evals))
-    if params.max_time > 0:
-        opt.set_maxtime(float(params.max_time))
-    opt.set_min_objective(tracker)
-    tracker.opt = opt
-    x0 = np.zeros(objective.dimension)
-    objective(x0)  # the first call compiles the kernels (tens of seconds without a cache): not on NLopt's clock
-    cpu = time.process_time()
-    try:
-        opt.optimize(x0)
-    except nlopt.ForcedStop:
-        pass
-    except nlopt.RoundoffLimited:
-        pass  # the best point seen is still valid
-    tracker.search_cpu_s = time.process_time() - cpu
-    if tracker.progress is not None:
-        tracker.progress(tracker.evals, tracker.best_cost, tracker.best_terms, time.monotonic() - start)
-    return tracker
+) -> Search:
+    """Minimise ``objective`` from x = 0 with CRS2-LM (:func:`pg_traj.crs2.crs2_lm`) at the population,
+    tolerance, budgets and seed of ``params``."""
+    return crs2_lm(
+        objective,
+        int(params.population),
+        int(params.max_evals),
+        float(params.rtol),
+        int(params.seed),
+        float(params.max_time),
+        progress,
+        should_stop,
+    )
 
 
 def tip_search(
@@ -203,7 +94,7 @@ def tip_search(
     progress: ProgressFn | None = None,
     should_stop: StopFn | None = None,
     robot: UR5 | None = None,
-) -> _Tracker:
+) -> Search:
     """CRS2 over the keyframes alone for the three finger tips: each finger shrunk to its tip point.
 
     A relaxation of the whole problem (no finger bodies; the tips and the FFO keep their floor terms): every
@@ -211,7 +102,7 @@ def tip_search(
     budget (a few traced paths per evaluation, ``tip_search_population`` and ``tip_search_evals`` instead of
     the full population and budget: 1-4 s) is given up before the full search would spend its budget on it
     (on front_key, ranks 0-3 were screened out so, each of which had run out the full budget before).
-    Returns the tracker. (Starting the full search from the tips' solution was tried: on front_key rank 7 it
+    Returns the search. (Starting the full search from the tips' solution was tried: on front_key rank 7 it
     took 37323 evaluations against 41720 from x = 0, and it failed on rank 5 as the plain start does; the
     full search keeps the paper's start.)
     """
@@ -251,14 +142,12 @@ def optimize_candidate(
         return _failure(params, rank, exc.code, exc.message, start)
     objective = Objective(world, scene.T_base_object, design, params, scene.floor_z, robot)
     tip_evals = 0
-    tracker = None
+    search = None
     if params.tip_search_evals > 0:
         tips = tip_search(world, scene, design, params, progress, should_stop, robot)
         tip_evals = tips.evals
-        if tips.canceled:  # the best so far is the start design
-            tracker = _Tracker(objective, None, None, start)
-            tracker(np.zeros(objective.dimension), None)
-            tracker.canceled = True
+        if tips.canceled:  # the best so far is the start design: one evaluation of it
+            search = run_crs(objective, params, None, lambda: True)
         elif not tips.solved:
             t = tips.best_terms
             result = _failure(
@@ -272,40 +161,40 @@ def optimize_candidate(
             )
             result.evaluations = result.tip_evaluations = tip_evals
             return result
-    if tracker is None:
+    if search is None:
         counted = progress
         if progress is not None and tip_evals:  # feedback counts the pre-search's evaluations too
 
             def counted(evals: int, cost: float, terms: dict, elapsed: float) -> None:
                 progress(tip_evals + evals, cost, terms, elapsed)
 
-        tracker = run_crs(objective, params, counted, should_stop)
-    best = objective.design(tracker.best_x)
+        search = run_crs(objective, params, counted, should_stop)
+    best = objective.design(search.best_x)
     skeleton = _with_contacts(best, scene, contacts)
     elapsed = time.monotonic() - start
     result = TrajResult(
         success=False,
         keyframes=best.keyframes,
         skeleton=skeleton,
-        cost=float(tracker.best_cost),
-        terms={k: float(tracker.best_terms.get(k, math.nan)) for k in ("E_g", "E_t", "E_r", "L")},
-        evaluations=tip_evals + tracker.evals,
+        cost=float(search.best_cost),
+        terms={k: float(search.best_terms.get(k, math.nan)) for k in ("E_g", "E_t", "E_r", "L")},
+        evaluations=tip_evals + search.evals,
         elapsed_s=elapsed,
         tip_evaluations=tip_evals,
         arm_clearance=math.nan,
         rank=rank,
-        canceled=tracker.canceled,
-        history=tracker.history,
-        search_cpu_s=tracker.search_cpu_s,
-        cut_short=tracker.cut_short,
+        canceled=search.canceled,
+        history=search.history,
+        search_cpu_s=search.search_cpu_s,
+        cut_short=search.cut_short,
     )
-    if tracker.canceled:
+    if search.canceled:
         result.error, result.error_code = "canceled", int(ErrorCode.CANCELED)
         return result
-    if not tracker.solved:
+    if not search.solved:
         t = result.terms
         result.error = (
-            f"no collision-free design in {tracker.evals} evaluations "
+            f"no collision-free design in {search.evals} evaluations "
             f"(E_g {t['E_g']:.4g} m, E_t {t['E_t']:.4g} m, E_r {t['E_r']:.4g} m)"
         )
         result.error_code = int(ErrorCode.NO_TRAJECTORY)

@@ -14,7 +14,7 @@ from pg_core.params import Params
 from pg_core.scene import make_scene
 from pg_traj.energy import Objective
 from pg_traj.initialize import initial_design
-from pg_traj.optimize import optimize_candidate, run_crs
+from pg_traj.optimize import optimize_candidate
 from pg_traj.path_collision import collision_world
 
 # Small budgets: these cases take well under a thousand evaluations.
@@ -58,39 +58,6 @@ def test_runs_repeat_with_the_same_seed(ring_case):
     b, _ = _solve(ring_case)
     assert a.evaluations == b.evaluations
     np.testing.assert_array_equal(a.keyframes, b.keyframes)
-
-
-def test_cutoff_and_threads_leave_the_search_unchanged(slot_case, monkeypatch):
-    """Evaluations cut short at the population's worst cost (see optimize._Tracker) change no decision of
-    CRS2: the run visits exactly the points of a run with full evaluations, many of them cut short. Nor
-    does sharing each evaluation among two threads (``traj.threads``)."""
-    params = dataclasses.replace(PARAMS, population=60, max_evals=1500, rtol=0.0)
-    contacts, normals = slot_case.candidate.contacts, slot_case.candidate.normals
-    start = initial_design(slot_case.world, slot_case.scene, contacts, normals, params)
-    runs = {}
-    for mode in ("cutoff", "full", "threads"):
-        run_params = dataclasses.replace(params, threads=2 if mode == "threads" else 1)
-        obj = Objective(slot_case.world, slot_case.scene.T_base_object, start, run_params, slot_case.scene.floor_z)
-        # No early success (E_g is never 0 here): the search runs its whole budget.
-        visited = []
-        terms = obj.terms
-
-        def recording(x, cutoff=np.inf, terms=terms, visited=visited, mode=mode):
-            visited.append(np.array(x))
-            out = terms(x, np.inf if mode == "full" else cutoff)
-            out = {**out, "E_g": out["E_g"] + 1.0}  # never "collision-free", the cost unchanged
-            return out
-
-        monkeypatch.setattr(obj, "terms", recording)
-        tracker = run_crs(obj, params)
-        runs[mode] = (np.array(visited), tracker)
-    (xa, a), (xb, b), (xc, c) = runs["cutoff"], runs["full"], runs["threads"]
-    assert len(xa) == len(xb) > params.max_evals  # (NLopt checks the budget only after rejected trials)
-    np.testing.assert_array_equal(xa, xb)
-    assert a.best_cost == b.best_cost
-    assert b.cut_short == 0 and a.cut_short > 200
-    np.testing.assert_array_equal(xc, xa)
-    assert c.best_cost == a.best_cost and c.cut_short == a.cut_short
 
 
 def test_cancel_returns_the_best_so_far_quickly(slot_case):

@@ -66,6 +66,13 @@ class TrajResult:
     contact_depth: float = math.nan  # m the object passes through a contact on the way in (see contact_sweep)
 
 
+STOPS = {
+    "max_evals": "the evaluation budget traj.max_evals is spent",
+    "max_time": "the time budget traj.max_time is spent",
+    "rtol": "the best cost improved by less than traj.rtol",
+}  # why a search that found no design ended (crs2's reasons)
+
+
 def run_crs(
     objective: Objective,
     params: TrajParams,
@@ -195,7 +202,7 @@ def optimize_candidate(
         t = result.terms
         result.error = (
             f"no collision-free design in {search.evals} evaluations "
-            f"(E_g {t['E_g']:.4g} m, E_t {t['E_t']:.4g} m, E_r {t['E_r']:.4g} m)"
+            f"(E_g {t['E_g']:.4g} m, E_t {t['E_t']:.4g} m, E_r {t['E_r']:.4g} m; {STOPS[search.reason]})"
         )
         result.error_code = int(ErrorCode.NO_TRAJECTORY)
         return result

@@ -104,4 +104,4 @@ def test_tip_search_screens_out_a_candidate_whose_tips_cannot_get_in():
     assert screened.tip_evaluations == screened.evaluations >= 50
     full = optimize_candidate(scene, cand, dataclasses.replace(params, tip_search_evals=0), world)
     assert not full.success and full.tip_evaluations == 0 and full.evaluations >= 200
-    assert "no collision-free design" in full.error
+    assert "no collision-free design" in full.error and "traj.max_evals is spent" in full.error

@@ -13,9 +13,11 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import os
+import re
 from pathlib import Path
 
 PACKAGES = ("pg_traj", "pg_topopt")  # the packages whose modules are compiled by numba with cache=True
+_IMPORTS_NUMBA = re.compile(rb"^\s*(import|from) numba\b", re.MULTILINE)
 _configured: Path | None = None
 
 
@@ -34,7 +36,7 @@ def sources_key(packages: tuple[str, ...] = PACKAGES) -> str:
         for folder in spec.submodule_search_locations:
             for path in sorted(Path(folder).glob("*.py")):
                 text = path.read_bytes()
-                if b"numba" in text:
+                if _IMPORTS_NUMBA.search(text):
                     h.update(f"{name}/{path.name}\0".encode())
                     h.update(text)
     return h.hexdigest()[:16]

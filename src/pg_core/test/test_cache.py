@@ -16,11 +16,12 @@ def _package(root, name, files):
 
 def test_the_key_changes_with_any_numba_source_and_only_with_those(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(str(tmp_path))
-    _package(tmp_path, "pk_a", {"__init__.py": "", "kern.py": "import numba\nX = 1\n", "node.py": "Y = 1\n"})
+    node = "Y = 1  # calls numba code\n"
+    _package(tmp_path, "pk_a", {"__init__.py": "", "kern.py": "import numba\nX = 1\n", "node.py": node})
     _package(tmp_path, "pk_b", {"__init__.py": "", "callee.py": "import numba\nZ = 1\n"})
     key = cache.sources_key(("pk_a", "pk_b"))
     assert key == cache.sources_key(("pk_a", "pk_b", "no_such_package"))
-    (tmp_path / "pk_a" / "node.py").write_text("Y = 2\n")  # no numba in it: same kernels
+    (tmp_path / "pk_a" / "node.py").write_text("Y = 2  # calls numba code\n")  # imports no numba: same kernels
     assert cache.sources_key(("pk_a", "pk_b")) == key
     (tmp_path / "pk_b" / "callee.py").write_text("import numba\nZ = 2\n")  # a callee in another package
     changed = cache.sources_key(("pk_a", "pk_b"))

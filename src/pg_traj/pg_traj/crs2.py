@@ -2,11 +2,11 @@
 energy kernel (issue 4 point 4).
 
 Why not NLopt itself: each of its trials picks the simplex's points with Vitter's method A, a sequential scan
-of the whole population, and each evaluation is a Python callback. With a trivial objective that is 12 µs per
-evaluation at population 100 and 62 µs at the paper's 10000: 15-20 % of an evaluation on the hardest
-candidates (bench/bench_traj.py prints both figures). Here the loop, the population and the evaluations all
-run in one compiled function, which returns to Python every ``BATCH_TARGET`` seconds or so for progress,
-cancel and the time budget.
+of the whole population, and each evaluation is a Python callback. With a trivial objective that is 3 µs per
+evaluation at population 100 and 54-58 µs at the paper's 10000: 15-20 % of an evaluation on the hardest
+candidates (bench/bench_traj.py prints it). Here the loop, the population and the evaluations all run in one
+compiled function, which returns to Python every ``BATCH_TARGET`` seconds or so for progress, cancel and the
+time budget.
 
 The algorithm is crs.c's, step for step (Kaelo & Ali 2006; Price 1983):
 - the population is x0, then ``population - 1`` points drawn uniformly in the box, in that order;
@@ -25,7 +25,7 @@ orders equal costs, by their place in the population.
 as ``nlopt.srand(seed)`` does; U(a, b) from ``genrand_res53``; an integer below k as ``genrand_int32() % k``)
 and so reproduces an NLopt run exactly: the same evaluations, the same best (a test compares them). The
 default draws the same distribution, n distinct points among the others, by Floyd's sampling in O(n^2):
-1 µs per evaluation instead of 40 at population 10000, with a different stream.
+1.1 µs per trial instead of 48 at population 10000, with a different stream.
 
 Every trial is evaluated with the population's worst as its ``cutoff`` (:func:`pg_traj.energy.energy_terms`):
 a trial that cannot beat the worst is rejected whatever its exact cost, so its evaluation may stop as soon

@@ -58,7 +58,7 @@ HISTORY_PERIOD = 100  # evaluations between history entries (improvements are al
 
 # The run's integer state (``ints``), its float state (``floats``) and the values they take.
 I_NEV, I_PHASE, I_WORST, I_BEST, I_CUT, I_STATUS, I_HIST = range(7)
-F_MINF, F_EG, F_ET, F_ER, F_L, F_COST = range(6)
+F_EG, F_ET, F_ER, F_L, F_COST = range(5)  # the best's terms
 INIT, TRIAL, MUTATE = 0, 1, 2
 RUNNING, SOLVED, FTOL, MAXEVAL = 0, 1, 2, 3
 
@@ -67,8 +67,8 @@ RUNNING, SOLVED, FTOL, MAXEVAL = 0, 1, 2, 3
 class Search:
     """Outcome of one CRS2 run: the best point ``best_x`` and its terms (E_g, E_t, E_r, L, cost), the
     evaluations, those cut short at the cutoff, ``history`` ((evaluations, best cost) at each improvement and
-    every ``HISTORY_PERIOD`` evaluations), ``solved`` (stopped at a collision-free design), ``canceled``
-    (``should_stop`` said so), ``reason`` (why it ended) and the CPU seconds of the search."""
+    every ``HISTORY_PERIOD`` evaluations), ``reason`` (why it ended: solved, i.e. stopped at a collision-free
+    design, canceled, rtol, max_evals or max_time) and the CPU seconds of the search."""
 
     best_x: np.ndarray
     best_cost: float = math.inf
@@ -76,10 +76,16 @@ class Search:
     evals: int = 0
     cut_short: int = 0
     history: list = field(default_factory=list)
-    solved: bool = False
-    canceled: bool = False
     reason: str = ""
     search_cpu_s: float = math.nan
+
+    @property
+    def solved(self) -> bool:
+        return self.reason == "solved"
+
+    @property
+    def canceled(self) -> bool:
+        return self.reason == "canceled"
 
 
 @nb.njit(cache=True)
@@ -219,21 +225,27 @@ def _mutate(mt, ps, i0, x, lb, ub):
 
 
 @nb.njit(cache=True)
-def _set_best(ints, floats, i, e_g, e_t, e_r, reg, cost):
-    ints[I_BEST] = i
+def _set_terms(floats, e_g, e_t, e_r, reg, cost):
     floats[F_EG], floats[F_ET], floats[F_ER], floats[F_L], floats[F_COST] = e_g, e_t, e_r, reg, cost
 
 
 @nb.njit(cache=True)
+def _set_best(ints, floats, i, e_g, e_t, e_r, reg, cost):
+    ints[I_BEST] = i
+    _set_terms(floats, e_g, e_t, e_r, reg, cost)
+
+
+@nb.njit(cache=True)
 def advance(
-    ints, floats, mt, ps, f, heap, x, pick, best_x, hist, lb, ub, inputs, chunks, stop_at, max_evals, rtol, exact
+    ints, floats, mt, ps, f, heap, x, pick, hist, lb, ub, inputs, chunks, stop_at, max_evals, rtol, exact
 ):  # fmt: skip
     """Run the search on until ``stop_at`` evaluations or its end (``ints[I_STATUS]`` no longer RUNNING).
 
     ``ps`` (population, n) and ``f`` the population and its costs, ``heap`` its indices as a max-heap, ``x``
-    the trial, ``pick`` scratch, ``best_x`` the result, ``hist`` (rows: evaluations, best cost) gets
-    ``ints[I_HIST]`` rows (at most one per evaluation). ``inputs`` and ``chunks``: the energy kernel's
-    (:attr:`pg_traj.energy.Objective.inputs`)."""
+    the trial (the solution once SOLVED), ``pick`` scratch, ``hist`` (rows: evaluations, best cost) gets
+    ``ints[I_HIST]`` rows (at most one per evaluation). ``floats`` holds the best's terms (the population's
+    best, ``ints[I_BEST]``, until SOLVED), so its cost is also NLopt's ``minf``, the value rtol compares.
+    ``inputs`` and ``chunks``: the energy kernel's (:attr:`pg_traj.energy.Objective.inputs`)."""
     size, n = ps.shape
     while ints[I_STATUS] == RUNNING and ints[I_NEV] < stop_at:
         phase = ints[I_PHASE]
@@ -264,7 +276,6 @@ def advance(
             if nev == size:
                 for p in range(size // 2 - 1, -1, -1):
                     _sift_down(heap, f, p)
-                floats[F_MINF] = f[ints[I_BEST]]
                 ints[I_PHASE] = TRIAL
                 ints[I_WORST] = heap[0]
             if nev >= max_evals:
@@ -276,21 +287,16 @@ def advance(
             b = ints[I_BEST]
             if cost < f[b] or (cost == f[b] and worst < b):
                 _set_best(ints, floats, worst, e_g, e_t, e_r, reg, cost)
-            minf = floats[F_MINF]
-            if cost < minf:
-                if abs(cost - minf) < rtol * (abs(cost) + abs(minf)) * 0.5:
-                    ints[I_STATUS] = FTOL
-                floats[F_MINF] = cost
+            if cost < before and abs(cost - before) < rtol * (abs(cost) + abs(before)) * 0.5:
+                ints[I_STATUS] = FTOL
             ints[I_PHASE] = TRIAL
             ints[I_WORST] = heap[0]
         elif nev >= max_evals:
             ints[I_STATUS] = MAXEVAL
         else:
             ints[I_PHASE] = MUTATE if phase == TRIAL else TRIAL
-        best_x[:] = ps[ints[I_BEST]]
         if complete and e_g == 0.0 and e_t == 0.0 and e_r == 0.0:
-            best_x[:] = x
-            floats[F_EG], floats[F_ET], floats[F_ER], floats[F_L], floats[F_COST] = e_g, e_t, e_r, reg, cost
+            _set_terms(floats, e_g, e_t, e_r, reg, cost)
             ints[I_STATUS] = SOLVED
         h = ints[I_HIST]
         if floats[F_COST] < before or ints[I_STATUS] == SOLVED or nev % HISTORY_PERIOD == 0:
@@ -323,23 +329,23 @@ def crs2_lm(
     lb, ub = objective.lower.astype(float), objective.upper.astype(float)
     start = time.monotonic()
     ints = np.zeros(7, np.int64)
-    floats = np.array([math.inf] * 6)
+    floats = np.full(5, math.inf)
     mt = mt_seed(int(seed))
     ps = np.zeros((population, n))  # row 0: x0 = 0, the start design
     f = np.full(population, math.inf)
     heap = np.arange(population, dtype=np.int64)
-    x, pick, best_x = np.zeros(n), np.zeros(n, np.int64), np.zeros(n)
-    out = Search(best_x=best_x)
+    x, pick = np.zeros(n), np.zeros(n, np.int64)
     batch, cap = 1, 1
     hist = np.zeros((cap, 2))
     if nb.get_num_threads() != objective.threads:  # the count is per calling thread
         nb.set_num_threads(objective.threads)
-    args = (mt, ps, f, heap, x, pick, best_x)
+    args = (mt, ps, f, heap, x, pick)
     tail = (lb, ub, objective.inputs, objective.threads)
     # The first call compiles (or loads) the kernels: not on the search's clock.
     advance(ints, floats, *args, hist, *tail, 0, max_evals, rtol, exact_nlopt)
     cpu, deadline = time.process_time(), time.monotonic() + max_time
     next_progress = time.monotonic() + PROGRESS_PERIOD
+    history, reason = [], ""
     while True:
         if cap < batch:
             cap = batch
@@ -348,26 +354,32 @@ def crs2_lm(
         t = time.monotonic()
         advance(ints, floats, *args, hist, *tail, ints[I_NEV] + batch, max_evals, rtol, exact_nlopt)
         now = time.monotonic()
-        out.history.extend((int(e), float(c)) for e, c in hist[: ints[I_HIST]])
+        history.extend((int(e), float(c)) for e, c in hist[: ints[I_HIST]])
         status = int(ints[I_STATUS])
         if status != RUNNING:
-            out.reason = _REASONS[status]
+            reason = _REASONS[status]
             break
         if max_time > 0 and now >= deadline:
-            out.reason = "max_time"
+            reason = "max_time"
             break
         if progress is not None and now >= next_progress:
             next_progress = now + PROGRESS_PERIOD
             progress(int(ints[I_NEV]), float(floats[F_COST]), _terms(floats), now - start)
         if should_stop is not None and should_stop():
-            out.canceled, out.reason = True, "canceled"
+            reason = "canceled"
             break
         grown = batch * BATCH_TARGET / max(now - t, 1e-6)
         batch = max(1, min(int(grown), BATCH_GROWTH * batch))
-    out.search_cpu_s = time.process_time() - cpu
-    out.evals, out.cut_short = int(ints[I_NEV]), int(ints[I_CUT])
-    out.best_cost, out.best_terms = float(floats[F_COST]), _terms(floats)
-    out.solved = out.reason == "solved"
+    out = Search(
+        best_x=x.copy() if reason == "solved" else ps[ints[I_BEST]].copy(),
+        best_cost=float(floats[F_COST]),
+        best_terms=_terms(floats),
+        evals=int(ints[I_NEV]),
+        cut_short=int(ints[I_CUT]),
+        history=history,
+        reason=reason,
+        search_cpu_s=time.process_time() - cpu,
+    )
     if progress is not None:
         progress(out.evals, out.best_cost, out.best_terms, time.monotonic() - start)
     return out

@@ -60,7 +60,7 @@ class TrajResult:
     error_code: int = 0
     canceled: bool = False
     history: list = field(default_factory=list)
-    search_cpu_s: float = math.nan  # CPU seconds of this process inside the CRS2 search (NLopt + evaluations)
+    search_cpu_s: float = math.nan  # CPU seconds of this process inside the CRS2 search (optimizer + evaluations)
     cut_short: int = 0  # evaluations stopped once their cost reached the population's worst (see crs2)
     tip_evaluations: int = 0  # of ``evaluations``, those of the finger-tip pre-search (see tip_search)
     contact_depth: float = math.nan  # m the object passes through a contact on the way in (see contact_sweep)

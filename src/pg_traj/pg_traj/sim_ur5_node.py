@@ -10,10 +10,15 @@ Interfaces (those of Universal_Robots_ROS2_Driver, jazzy):
   stamped with the node clock) once per control period;
 - publishes ``~/refusals`` (``std_msgs/String``): the reason of every refused command (also logged).
 
-The model is stepped from a timer at ``driver.control_rate`` by the wall time that passed since the last
-tick (in steps of at most one period), so the simulated arm keeps real time when this process is scheduled
-late, as a real arm does not wait for its state publisher; only a gap longer than ``MAX_CATCH_UP`` (the
-process was stopped) is cut short. Parameters (the params YAML):
+The model is stepped at ``driver.control_rate`` by the wall time that passed since the last tick (in steps
+of at most one period), so the simulated arm keeps real time when this process is scheduled late, as a real
+arm does not wait for its state publisher; only a gap longer than ``MAX_CATCH_UP`` (the process was stopped)
+is cut short. The ticks come from a thread of their own that sleeps to the next period's deadline, not from
+an executor timer: each of the executor's cycles rebuilds and waits on the node's whole wait set, which cost
+as much CPU as the step and the publish together (12 % of a core at 125 Hz on these machines against 6 %;
+``bench/bench_driver.py --sections idle``), and the sim runs beside the design's workers for the whole
+design. The executor serves the command subscriptions; a lock keeps the two threads out of the model at
+once. Parameters (the params YAML):
 ``driver.control_rate``, ``driver.sim_max_acceleration`` (rad/s², the arm's own limit), ``driver.sim_latency``
 (s), ``driver.sim_noise`` (rad) and ``driver.sim_initial_joints`` (rad; by default tool0 10 cm behind and
 above the grasp pose). Position and velocity limits are the URDF's.
@@ -24,6 +29,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
+import threading
+import time
 
 import numpy as np
 import rclpy
@@ -36,7 +43,7 @@ from trajectory_msgs.msg import JointTrajectory
 from pg_core.params import ParamError
 from pg_core.robot import default_robot
 from pg_ros.node_params import declare_params
-from pg_traj.sim_model import SimulatedUR5, TrajectoryPoint, Verdict
+from pg_traj.sim_model import JointStateSample, SimulatedUR5, TrajectoryPoint, Verdict
 
 JOINT_STATES_TOPIC = "/joint_states"
 TRAJECTORY_TOPIC = "/scaled_joint_trajectory_controller/joint_trajectory"
@@ -65,8 +72,8 @@ def trajectory_points(msg: JointTrajectory) -> list[TrajectoryPoint]:
 
 
 class SimUR5Node(Node):
-    """Owns one SimulatedUR5; every callback runs in the node's default (mutually exclusive) callback group,
-    so the model is never touched by two threads at once."""
+    """Owns one SimulatedUR5, stepped and published by a tick thread and commanded from the executor's
+    callbacks, one at a time under a lock."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__("sim_ur5", **kwargs)
@@ -88,7 +95,10 @@ class SimUR5Node(Node):
         # dropped one would make the next look like a jump of several periods (refused as too fast).
         self.create_subscription(Float64MultiArray, STREAM_TOPIC, self.on_stream, 100)
         self._tick_ns = self.get_clock().now().nanoseconds  # ROS time of the last tick
-        self.create_timer(self.period, self.on_tick)
+        self._lock = threading.Lock()  # the model: the command callbacks and the tick thread
+        self._closing = threading.Event()
+        self._ticker = threading.Thread(target=self._tick_loop, name="sim_ur5_tick", daemon=True)
+        self._ticker.start()
         self.get_logger().info(
             f"simulated UR5 at {d.control_rate:g} Hz, latency {d.sim_latency:g} s, noise {d.sim_noise:g} rad, "
             f"start {np.round(self.model.q, 4).tolist()}"
@@ -98,13 +108,17 @@ class SimUR5Node(Node):
 
     def on_trajectory(self, msg: JointTrajectory) -> None:
         stamp = _seconds(msg.header.stamp)
-        if stamp != 0.0:  # ROS time → model time: the model's time is that of the last tick
-            stamp = self.model.time + stamp - self._tick_ns * 1e-9
-        verdict = self.model.command_trajectory(list(msg.joint_names), trajectory_points(msg), stamp=stamp)
+        points = trajectory_points(msg)
+        with self._lock:
+            if stamp != 0.0:  # ROS time → model time: the model's time is that of the last tick
+                stamp = self.model.time + stamp - self._tick_ns * 1e-9
+            verdict = self.model.command_trajectory(list(msg.joint_names), points, stamp=stamp)
         self._report(verdict, f"trajectory of {len(msg.points)} points")
 
     def on_stream(self, msg: Float64MultiArray) -> None:
-        self._report(self.model.command_positions(list(msg.data)), "position command")
+        with self._lock:
+            verdict = self.model.command_positions(list(msg.data))
+        self._report(verdict, "position command")
 
     def _report(self, verdict: Verdict, what: str) -> None:
         if verdict:
@@ -114,22 +128,46 @@ class SimUR5Node(Node):
 
     # --- integration and state --------------------------------------------------------------------------
 
+    def _tick_loop(self) -> None:
+        """Tick at every period's deadline (monotonic); a tick that comes late moves the next deadlines on
+        rather than firing the missed ones back to back (on_tick integrates the whole gap anyway)."""
+        deadline = time.monotonic()
+        while not self._closing.is_set():
+            deadline += self.period
+            delay = deadline - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)  # cheaper than an Event's timed wait; closing is checked a period later
+            else:
+                deadline = time.monotonic()
+            try:
+                self.on_tick()
+            except Exception:
+                if not self.context.ok():  # shutting down: the publisher went with the context
+                    return
+                raise
+
+    def destroy_node(self) -> None:
+        self._closing.set()
+        self._ticker.join(timeout=2.0)
+        super().destroy_node()
+
     def on_tick(self) -> None:
         # One clock reading for both the step and the stamp: with two, a state's stamp and the time the model
         # integrated could differ by whatever passed between the readings, and a velocity change within the
         # acceleration limit would look like one above it to whoever differentiates the stamped states.
-        now_ns = self.get_clock().now().nanoseconds
-        gap = min(max((now_ns - self._tick_ns) * 1e-9, 1e-6), MAX_CATCH_UP)
-        self._tick_ns = now_ns
-        steps = max(1, math.ceil(gap / self.period - 1e-6))
-        for _ in range(steps):
-            self.model.step(max(gap, 1e-6) / steps)
-        self.publish_state()
+        with self._lock:
+            now_ns = self.get_clock().now().nanoseconds
+            gap = min(max((now_ns - self._tick_ns) * 1e-9, 1e-6), MAX_CATCH_UP)
+            self._tick_ns = now_ns
+            steps = max(1, math.ceil(gap / self.period - 1e-6))
+            for _ in range(steps):
+                self.model.step(max(gap, 1e-6) / steps)
+            sample = self.model.joint_state()
+        self.publish_state(sample, now_ns)
 
-    def publish_state(self) -> None:
-        sample = self.model.joint_state()
+    def publish_state(self, sample: JointStateSample, stamp_ns: int) -> None:
         msg = JointState()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self._tick_ns, 1_000_000_000)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
         msg.name = list(sample.name)
         msg.position = [float(v) for v in sample.position]
         msg.velocity = [float(v) for v in sample.velocity]

@@ -46,8 +46,13 @@ does not come within ``driver.goal_tolerance`` of its end that long after the pl
 ``PICK_NOT_SETTLED``.
 
 **Threads.** The action server and ``~/stop`` run on the process's multi-threaded executor (``run_node``);
-the control loop (``/joint_states`` in, commands out, the stream timer) on a helper node ``<name>_io`` spun
-by its own single-threaded executor in a thread of its own.
+the commands out and the stream timer on a helper node ``<name>_io`` spun by its own single-threaded
+executor in a thread of its own. The joint states are not taken by an executor: a thread takes what the
+subscription (on a helper node ``<name>_state`` that nothing spins) has queued every ``STATE_POLL`` s
+(``STATE_POLL_RUN`` while a pick runs), each state with its reception time. Why: an executor wakes, rebuilds
+its wait set and waits again for every message, ~1 ms of CPU per state on these machines, 14 % of a core at
+125 Hz whether or not a pick runs; taken in batches the idle driver costs 3-4 %
+(``bench/bench_driver.py --sections idle``).
 
 **Result.** ``success`` when the plan ran to its end and the arm came within ``driver.goal_tolerance`` of
 the final position within ``driver.settle_timeout``; ``max_tracking_error``: the largest
@@ -72,6 +77,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from builtin_interfaces.msg import Duration
 from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -105,6 +111,9 @@ TRAJECTORY_LEAD = 0.3
 # at reception to it, which absorbs the (unknown) time the message took to arrive.
 STOP_BLEND = 0.2
 MONITOR_PERIOD = 0.02  # s: how often the goal's thread checks cancel, stop, stale states and the end
+STATE_POLL = 0.05  # s: how often the queued joint states are taken while no pick runs
+STATE_POLL_RUN = 0.005  # s: the same while a pick runs (the stream's rest points and stale check use them)
+STATE_DEPTH = 200  # joint states the subscription keeps: 0.4 s at 500 Hz, many polls' worth
 
 
 @dataclass(frozen=True)
@@ -273,7 +282,19 @@ class DriverNode(Node):
             use_global_arguments=False,
             start_parameter_services=False,
         )
-        self.io.create_subscription(JointState, self.resolve_topic_name(JOINT_STATES_TOPIC), self.on_state, 50)
+        self.state_node = Node(
+            f"{self.get_name()}_state",
+            namespace=self.get_namespace(),
+            context=self.context,
+            use_global_arguments=False,
+            start_parameter_services=False,
+        )
+        self._states = self.state_node.create_subscription(
+            JointState, self.resolve_topic_name(JOINT_STATES_TOPIC), lambda _msg: None, STATE_DEPTH
+        )
+        self._closing = threading.Event()
+        self._state_thread = threading.Thread(target=self._poll_states, name="driver_states", daemon=True)
+        self._state_thread.start()
         self.stream_pub = self.io.create_publisher(Float64MultiArray, self.resolve_topic_name(STREAM_TOPIC), 10)
         self.trajectory_pub = self.io.create_publisher(JointTrajectory, self.resolve_topic_name(TRAJECTORY_TOPIC), 10)
         self._io_executor = SingleThreadedExecutor(context=self.context)
@@ -291,9 +312,12 @@ class DriverNode(Node):
             self._io_executor.spin()
 
     def destroy_node(self) -> None:
+        self._closing.set()
+        self._state_thread.join(timeout=5)
         self._io_executor.shutdown()
         self._io_thread.join(timeout=5)
         self.io.destroy_node()
+        self.state_node.destroy_node()
         super().destroy_node()
 
     def resolve_action_name(self) -> str:
@@ -304,8 +328,31 @@ class DriverNode(Node):
     def now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def on_state(self, msg: JointState) -> None:
-        state = state_from_msg(msg, time.monotonic(), self.now_ns())
+    def _poll_states(self) -> None:
+        while not self._closing.wait(STATE_POLL if self._run is None else STATE_POLL_RUN):
+            try:
+                self.take_states()
+            except InvalidHandle:
+                return  # destroyed while shutting down
+
+    def take_states(self) -> None:
+        """Every queued joint state, oldest first, each received at the time DDS received it (the message
+        info's system-clock stamp, moved onto the monotonic clock)."""
+        sub = self._states
+        offset = time.monotonic() - time.time_ns() * 1e-9
+        with sub.handle:
+            while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                msg, info = taken
+                received_ns = info.get("received_timestamp") or 0
+                if received_ns:
+                    self.on_state(msg, min(received_ns * 1e-9 + offset, time.monotonic()), received_ns)
+                else:
+                    self.on_state(msg, time.monotonic(), self.now_ns())
+
+    def on_state(self, msg: JointState, received: float, received_ns: int) -> None:
+        """Keep the state (``received``: monotonic s; ``received_ns``: the same in ROS time, the stamp of a
+        state without one) and hand it to the running pick's tracker."""
+        state = state_from_msg(msg, received, received_ns)
         if state is None:
             return
         with self._state_lock:

@@ -256,8 +256,8 @@ def print_tables(results: list[CaseResult]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    cases = ["js", "markers", "mesh", "mixed"]
-    parser.add_argument("--cases", nargs="+", choices=cases, default=cases)
+    names = ["js", "markers", "mesh", "mixed"]
+    parser.add_argument("--cases", nargs="+", choices=names, default=names)
     parser.add_argument("--duration", type=float, default=3.0, help="s of publishing per case")
     parser.add_argument("--js-rates", type=float, nargs="+", default=[125, 500, 1000, 2000, 5000])
     parser.add_argument("--marker-rates", type=float, nargs="+", default=[10, 100])

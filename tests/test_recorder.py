@@ -265,7 +265,7 @@ def test_a_killed_recorder_leaves_a_recoverable_part_and_sigterm_closes(tmp_path
 
 def test_a_burst_is_recorded_whole_and_in_order(tmp_path):
     """2000 messages published back to back, faster than one executor cycle per message: the recorder takes
-    the backlog in batches (``drain_batch``), and writes every message once, in order, byte for byte. The
+    what queued in batches (every ``drain_period``), and writes every message once, in order, byte for byte. The
     publisher keeps all (reliable) and the recorder's queue holds the burst, so a message can only go
     missing, repeat or reorder in the recorder's own taking."""
     rosproc.isolate_domain()

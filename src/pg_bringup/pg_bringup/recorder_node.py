@@ -10,9 +10,10 @@ type comes from the parameter or else from the graph (``get_topic_names_and_type
 How (see :mod:`pg_bringup.mcap_io` for the file layout):
 
 - messages are taken as the raw CDR bytes of the subscription (``raw=True``), log time = reception time and
-  publish time = source time from the message info (ns, system clock); each callback also takes what else
-  the subscription has queued (``drain_batch``), so a backlog costs one executor cycle per batch, not per
-  message (see :meth:`RecorderNode.receive`);
+  publish time = source time from the message info (ns, system clock); the subscriptions live on a helper
+  node ``<name>_tap`` that no executor spins, and a timer takes everything they have queued every
+  ``drain_period`` s, so the recorder costs one executor cycle per period, not one per message (see
+  :meth:`RecorderNode.drain`);
 - the subscription's QoS is adapted to the publishers as rosbag2 does (reliable only when every publisher
   is, transient-local only when every publisher is, keep-last ``depth``), and the publishers' offered QoS
   profiles (``get_publishers_info_by_topic``) go into the channel metadata;
@@ -25,12 +26,13 @@ How (see :mod:`pg_bringup.mcap_io` for the file layout):
 
 Parameters (node-local, not in the shared params file since they name files of one run): ``output``
 (default ``pg_run_<UTC time>.mcap`` in the working directory), ``topics``, ``actions``, ``compression``
-(zstd, lz4, none), ``depth``, ``drain_batch`` (messages taken per callback beyond the executor's one, 0 =
-one per callback), ``scan_period`` (s), ``flush_interval`` (s).
+(zstd, lz4, none), ``depth`` (messages each subscription keeps between two drains), ``drain_period`` (s),
+``scan_period`` (s), ``flush_interval`` (s).
 """
 
 from __future__ import annotations
 
+import contextlib
 import fnmatch
 import importlib
 import json
@@ -42,6 +44,7 @@ from pathlib import Path
 import rclpy
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
@@ -164,7 +167,7 @@ class RecorderNode(Node):
         self.action_patterns = [p for p in self.declare_parameter("actions", ["*"]).value if p]
         compression = self.declare_parameter("compression", "zstd").value
         self.depth = int(self.declare_parameter("depth", 1000).value)
-        self.drain_batch = int(self.declare_parameter("drain_batch", 256).value)
+        drain_period = float(self.declare_parameter("drain_period", 0.05).value)
         scan_period = float(self.declare_parameter("scan_period", 0.1).value)
         flush_interval = float(self.declare_parameter("flush_interval", 1.0).value)
         self._lock = threading.Lock()
@@ -179,8 +182,16 @@ class RecorderNode(Node):
         self._channels: dict[str, tuple] = {}  # topic → (type, qos, type hash), to re-add after a split
         self._recorded: dict[str, object] = {}
         self._unwritten = 0
-        self.largest_batch = 0  # most messages one callback wrote (1: the executor kept up)
+        self.largest_batch = 0  # most messages one drain took from one subscription
+        self.tap = Node(
+            f"{self.get_name()}_tap",
+            namespace=self.get_namespace(),
+            context=self.context,
+            use_global_arguments=False,
+            start_parameter_services=False,
+        )
         self.create_service(Trigger, "~/split", self.on_split)
+        self.create_timer(drain_period, self.drain)
         self.create_timer(scan_period, self.scan)
         if flush_interval > 0:
             self.create_timer(flush_interval, self.flush)
@@ -221,38 +232,34 @@ class RecorderNode(Node):
         profiles = [p.qos_profile for p in publishers if p.topic_type == type_name]
         self._channels[topic] = (type_name, [offered_qos(p) for p in profiles], type_hash)
         self.bag.add_topic(topic, type_name, qos=self._channels[topic][1], type_hash=type_hash)
-        self._recorded[topic] = self.create_subscription(
-            cls,
-            topic,
-            lambda data, info, topic=topic: self.receive(topic, data, info),
-            subscription_qos(profiles, self.depth),
-            raw=True,
+        self._recorded[topic] = self.tap.create_subscription(
+            cls, topic, lambda _data: None, subscription_qos(profiles, self.depth), raw=True
         )
         self.get_logger().info(f"recording {topic} ({type_name}, {len(profiles)} publisher(s))")
 
-    def receive(self, topic: str, data: bytes, info: dict) -> None:
-        """The executor's message, then up to ``drain_batch`` more that the subscription has queued, taken
-        directly. Why: rclpy's executor rebuilds and waits on the node's whole wait set (subscriptions,
-        timers, the parameter and split services) and wraps each callback in a task, for every single
-        message: 120–150 µs of CPU each, measured (``bench/bench_recorder.py``), which made the recorder drop
-        JointStates from 5000–8000 msg/s on; taken in batches a message costs about 50 µs (take + write) and
-        20000 msg/s went through whole. The bound keeps one busy topic from holding the executor."""
-        self.write(topic, data, info)
-        sub = self._recorded.get(topic)
-        batch = 1
-        if sub is None:  # unsubscribed since the executor took this one
-            return
-        try:
-            with sub.handle:  # as the executor takes: the handle stays valid while it is used
-                while batch <= self.drain_batch:
-                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                    if taken is None:
-                        break
-                    self.write(topic, *taken)
-                    batch += 1
-        except InvalidHandle:
-            pass  # destroyed while shutting down
-        self.largest_batch = max(self.largest_batch, batch)
+    def drain(self) -> None:
+        """Write what every subscription has queued, oldest first. Why not one executor callback per message:
+        rclpy's executor rebuilds and waits on the node's whole wait set and wraps each callback in a task,
+        for every single message: 120–150 µs of CPU each on a quiet machine (``bench/bench_recorder.py``) and
+        ~1 ms on a loaded one, so 125 Hz joint states alone kept a fifth of a core busy while nothing moved.
+        Taken here a message costs its take and write; the queue (``depth``) holds what arrives between two
+        drains. A subscription is taken at most ``depth`` messages a drain, so one that is fed faster than
+        it is written cannot hold the executor."""
+        for topic, sub in list(self._recorded.items()):
+            if sub is None:
+                continue
+            batch = 0
+            try:
+                with sub.handle:  # as the executor takes: the handle stays valid while it is used
+                    while batch < self.depth:
+                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                        if taken is None:
+                            break
+                        self.write(topic, *taken)
+                        batch += 1
+            except InvalidHandle:
+                return  # destroyed while shutting down
+            self.largest_batch = max(self.largest_batch, batch)
 
     def write(self, topic: str, data: bytes, info: dict) -> None:
         received = info.get("received_timestamp") or time.time_ns()
@@ -287,6 +294,8 @@ class RecorderNode(Node):
         return response
 
     def close(self) -> Path:
+        with contextlib.suppress(_rclpy.RCLError):  # what came since the last drain, while the context allows a take
+            self.drain()
         path = self.bag.close()
         # Not a ROS logger: at shutdown the /rosout publisher is gone already.
         print(
@@ -298,6 +307,7 @@ class RecorderNode(Node):
 
     def destroy_node(self) -> None:
         self.close()
+        self.tap.destroy_node()
         super().destroy_node()
 
 

@@ -16,6 +16,12 @@ Sections (each prints its own table; choose with ``--sections``):
   from the nominal period, the run's duration against the plan's, and the tracking error (needs the
   workspace environment: run it with ``./pg exec -- python bench/bench_driver.py --sections jitter``).
 
+- ``idle``: the whole design graph (:func:`pg_bringup.graph.graph_nodes`, the workspace params, an
+  isolated ROS domain) started and left idle, at 125 Hz and 500 Hz: the CPU each process uses over
+  ``--idle-window`` s, in % of one core. The simulated UR5 publishes its joint states all the while, the
+  driver and the recorder take them: what a design's trajectory workers lose to the rest of the graph.
+  Needs the workspace environment, like ``jitter``.
+
 A section is a function ``(args) -> None`` registered in ``SECTIONS``.
 
     python bench/bench_driver.py [--sections planning recorder] [--repeats 20] [--messages 20000] [--seed 0]
@@ -24,6 +30,7 @@ A section is a function ``(args) -> None`` registered in ``SECTIONS``.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -197,10 +204,57 @@ def bench_jitter(args: argparse.Namespace) -> None:
                 rosproc.stop(sim)
 
 
+def process_cpu_s(pid: int) -> float:
+    """User + system CPU seconds of every thread of a process so far."""
+    ticks = 0
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+        ticks += int(fields[11]) + int(fields[12])  # utime, stime
+    return ticks / os.sysconf("SC_CLK_TCK")
+
+
+def bench_idle(args: argparse.Namespace) -> None:
+    """CPU of the idle design graph per process; see the module docstring."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    import rosproc
+
+    from pg_bringup.design_cli import default_params_file
+    from pg_bringup.graph import graph_nodes
+    from pg_bringup.supervisor import Supervisor
+
+    rosproc.isolate_domain()
+    nodes = graph_nodes(workers=2)
+    labels = [n.label for n in nodes]
+    print(f"\nidle design graph, CPU % of one core over {args.idle_window:g} s (after {args.idle_settle:g} s)")
+    print(f"{'rate/Hz':>7} " + " ".join(f"{label.split('/')[0]:>9}" for label in labels) + f" {'total':>7}")
+    for rate in (125.0, 500.0):
+        with tempfile.TemporaryDirectory() as tmp:
+            rate_args = ["-p", f"driver.control_rate:={rate}"]
+            extra = {
+                "orchestrator": ["-p", "workers:=2"],
+                "recorder": ["-p", f"output:={Path(tmp) / 'idle.mcap'}"],
+                "sim_ur5": rate_args,
+                "driver": rate_args,
+            }
+            with Supervisor(nodes, default_params_file(), log_dir=Path(tmp), echo=None, extra_args=extra) as sup:
+                time.sleep(args.idle_settle)
+                pids = {label: sup.pid(label) for label in labels}
+                before = {label: process_cpu_s(pid) for label, pid in pids.items()}
+                t0 = time.monotonic()
+                time.sleep(args.idle_window)
+                elapsed = time.monotonic() - t0
+                used = {label: (process_cpu_s(pid) - before[label]) / elapsed for label, pid in pids.items()}
+                if not all(sup.running().values()):
+                    raise RuntimeError(f"a node stopped during the window: {sup.running()}")
+            cells = " ".join(f"{100 * used[label]:9.1f}" for label in labels)
+            print(f"{rate:7.0f} {cells} {100 * sum(used.values()):7.1f}", flush=True)
+
+
 SECTIONS: dict[str, Callable[[argparse.Namespace], None]] = {
     "planning": bench_planning,
     "recorder": bench_recorder,
     "jitter": bench_jitter,
+    "idle": bench_idle,
 }
 
 
@@ -211,6 +265,8 @@ def main() -> None:
     parser.add_argument("--messages", type=int, default=20000, help="messages written per compression")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--jitter-repeats", type=int, default=1, help="picks per rate and mode in 'jitter'")
+    parser.add_argument("--idle-settle", type=float, default=20.0, help="s from the graph's start to 'idle''s window")
+    parser.add_argument("--idle-window", type=float, default=30.0, help="s over which 'idle' measures the CPU")
     args = parser.parse_args()
     for name in args.sections:
         SECTIONS[name](args)

@@ -138,13 +138,14 @@ def send(client: LockedActionClient, goal, timeout: float) -> int:
         bar.update(max(0, round(100 * fb.progress) - bar.n))
         bar.set_postfix_str(fb.detail[:70])
 
-    handle_future = client.send_goal_async(goal, feedback_callback=on_feedback)
     deadline = time.monotonic() + timeout
     handle = None
     try:
-        while not handle_future.done():
-            time.sleep(0.05)
-        handle = handle_future.result()
+        try:
+            handle = client.send_goal_answered(goal, feedback_callback=on_feedback)
+        except TimeoutError as exc:
+            print(f"pg design: the orchestrator did not answer: {exc}", file=sys.stderr)
+            return 4
         if not handle.accepted:
             print("pg design: the orchestrator is busy with another design", file=sys.stderr)
             return 4

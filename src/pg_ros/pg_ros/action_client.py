@@ -12,9 +12,14 @@ from __future__ import annotations
 
 import threading
 import time
+import weakref
 from collections.abc import Callable
 
+from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
+from rclpy.action.client import ClientGoalHandle
+
+FINISHED = (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_CANCELED, GoalStatus.STATUS_ABORTED)
 
 ANSWER_S = 10.0  # s to wait for the answer to one goal request (normally milliseconds)
 TRIES = 3  # goal requests sent before giving up
@@ -27,6 +32,12 @@ class LockedActionClient(ActionClient):
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self._race_lock = threading.RLock()
+        self._server_goals: dict[bytes, object] = {}  # goal id → GoalStatus, from the server's status topic
+
+    async def execute(self, taken_data):
+        if "status" in taken_data:  # the server lists every goal it holds, with its status
+            self._server_goals = {bytes(s.goal_info.goal_id.uuid): s for s in taken_data["status"].status_list}
+        await super().execute(taken_data)
 
     def take_data(self):
         with self._race_lock:
@@ -52,17 +63,19 @@ class LockedActionClient(ActionClient):
         tries: int = TRIES,
         should_stop: Callable[[], bool] | None = None,
     ):
-        """Send ``goal`` and wait for the server's answer (the goal handle, accepted or not), sending it again
-        when none comes within ``answer_s``; None when ``should_stop()`` turns true first.
+        """Send ``goal`` and wait for the server's answer (the goal handle, accepted or not); None when
+        ``should_stop()`` turns true first.
 
         Fast DDS drops a service response whose client it has not yet matched ("failed to send response
         (timeout)" in the server's log), which happens to a goal sent right after ``wait_for_server``: the
-        server runs that goal and the caller never hears of it. A goal sent again later is answered (the
-        first one may still be running there: a server that runs one goal at a time then rejects it, and the
-        caller sees that). Raises TimeoutError after ``tries`` unanswered sends.
+        server runs that goal and the caller never hears of it. So when no answer comes within ``answer_s``,
+        the server's status topic decides: a goal it lists was accepted, and its handle is made here (the
+        feedback, the result and cancel work by goal id as for an answered one); a goal it does not list is
+        sent again. Raises TimeoutError after ``tries`` sends that were neither answered nor listed.
         """
         for _ in range(tries):
-            future = self.send_goal_async(goal, feedback_callback=feedback_callback)
+            goal_id = self._generate_random_uuid()
+            future = self.send_goal_async(goal, feedback_callback=feedback_callback, goal_uuid=goal_id)
             deadline = time.monotonic() + answer_s
             while not future.done() and time.monotonic() < deadline:
                 if should_stop is not None and should_stop():
@@ -70,4 +83,20 @@ class LockedActionClient(ActionClient):
                 time.sleep(POLL_S)
             if future.done():
                 return future.result()
+            handle = self.adopt(goal_id)
+            if handle is not None:
+                return handle
         raise TimeoutError(f"the action server answered none of {tries} goal requests within {answer_s:g} s each")
+
+    def adopt(self, goal_id) -> ClientGoalHandle | None:
+        """The handle of a goal the server lists on its status topic though its answer never came, or None."""
+        status = self._server_goals.get(bytes(goal_id.uuid))
+        if status is None:
+            return None
+        response = self._action_type.Impl.SendGoalService.Response(accepted=True, stamp=status.goal_info.stamp)
+        handle = ClientGoalHandle(self, goal_id, response)
+        handle._status = status.status
+        if status.status not in FINISHED:  # as an answer does: later status messages update the handle
+            with self._race_lock:
+                self._goal_handles[bytes(goal_id.uuid)] = weakref.ref(handle)
+        return handle

@@ -15,7 +15,13 @@ class _Lossy:
         self.answered_from = answered_from
         self.sent = 0
 
-    def send_goal_async(self, goal, feedback_callback=None):
+    def _generate_random_uuid(self):
+        return None
+
+    def adopt(self, goal_id):
+        return None  # the server lists none of the goals
+
+    def send_goal_async(self, goal, feedback_callback=None, goal_uuid=None):
         future = Future()
         if self.sent >= self.answered_from:
             future.set_result(f"handle {self.sent} of {goal}")

@@ -334,6 +334,10 @@ class DriverNode(Node):
                 self.take_states()
             except InvalidHandle:
                 return  # destroyed while shutting down
+            except Exception:
+                if not self.context.ok():  # shutting down: no take once the context is gone
+                    return
+                raise
 
     def take_states(self) -> None:
         """Every queued joint state, oldest first, each received at the time DDS received it (the message

@@ -9,6 +9,7 @@
 
   <exec_depend>pg_core</exec_depend>
   <exec_depend>pg_msgs</exec_depend>
+  <exec_depend>pg_ros</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <test_depend>python3-pytest</test_depend>
 

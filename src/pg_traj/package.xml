@@ -9,6 +9,7 @@
 
   <exec_depend>pg_core</exec_depend>
   <exec_depend>pg_msgs</exec_depend>
+  <exec_depend>pg_ros</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -50,6 +50,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProf
 from std_srvs.srv import Trigger
 
 from pg_bringup.mcap_io import BagWriter, QosProfile, default_share_dirs, split_type
+from pg_ros.helper_node import helper_node
 
 DEFAULT_TOPICS = (
     "/forward_position_controller/commands:std_msgs/msg/Float64MultiArray",
@@ -183,13 +184,7 @@ class RecorderNode(Node):
         self._recorded: dict[str, object] = {}
         self._unwritten = 0
         self.largest_batch = 0  # most messages one drain took from one subscription
-        self.tap = Node(
-            f"{self.get_name()}_tap",
-            namespace=self.get_namespace(),
-            context=self.context,
-            use_global_arguments=False,
-            start_parameter_services=False,
-        )
+        self.tap = helper_node(self, "tap")
         self.create_service(Trigger, "~/split", self.on_split)
         self.create_timer(drain_period, self.drain)
         self.create_timer(scan_period, self.scan)

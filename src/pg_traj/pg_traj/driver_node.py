@@ -49,7 +49,8 @@ does not come within ``driver.goal_tolerance`` of its end that long after the pl
 the commands out and the stream timer on a helper node ``<name>_io`` spun by its own single-threaded
 executor in a thread of its own. The joint states are not taken by an executor: a thread takes what the
 subscription (on a helper node ``<name>_state`` that nothing spins) has queued every ``STATE_POLL`` s
-(``STATE_POLL_RUN`` while a pick runs), each state with its reception time. Why: an executor wakes, rebuilds
+(``STATE_POLL_RUN`` while a pick runs), each state with its reception time, and every read of the newest
+state takes what came since first. Why: an executor wakes, rebuilds
 its wait set and waits again for every message, ~1 ms of CPU per state on these machines, 14 % of a core at
 125 Hz whether or not a pick runs; taken in batches the idle driver costs 3-4 %
 (``bench/bench_driver.py --sections idle``).
@@ -90,6 +91,7 @@ from pg_core.params import DriverParams
 from pg_core.robot import JOINT_NAMES, default_robot
 from pg_msgs.action import ExecutePick
 from pg_ros.convert import error_msg, keyframes_from_msg
+from pg_ros.helper_node import helper_node
 from pg_ros.node_params import declare_params
 from pg_ros.stage_server import GoalContext, StageServer, run_node
 from pg_traj.timing import Limits, TimedTrajectory, plan_pick, stop_profile
@@ -275,20 +277,9 @@ class DriverNode(Node):
         # 125–500 Hz loop on it both loads the CPU and delays the timer. The names are resolved by this node,
         # so remappings given to the process apply; the helper ignores the process arguments (a __node
         # remapping would otherwise give it this node's name).
-        self.io = Node(
-            f"{self.get_name()}_io",
-            namespace=self.get_namespace(),
-            context=self.context,
-            use_global_arguments=False,
-            start_parameter_services=False,
-        )
-        self.state_node = Node(
-            f"{self.get_name()}_state",
-            namespace=self.get_namespace(),
-            context=self.context,
-            use_global_arguments=False,
-            start_parameter_services=False,
-        )
+        self.io = helper_node(self, "io")
+        self.state_node = helper_node(self, "state")
+        self._take_lock = threading.Lock()
         self._states = self.state_node.create_subscription(
             JointState, self.resolve_topic_name(JOINT_STATES_TOPIC), lambda _msg: None, STATE_DEPTH
         )
@@ -344,7 +335,7 @@ class DriverNode(Node):
         info's system-clock stamp, moved onto the monotonic clock)."""
         sub = self._states
         offset = time.monotonic() - time.time_ns() * 1e-9
-        with sub.handle:
+        with self._take_lock, sub.handle:  # one taker at a time keeps the states in their order
             while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
                 msg, info = taken
                 received_ns = info.get("received_timestamp") or 0
@@ -366,6 +357,9 @@ class DriverNode(Node):
             run.tracker.state(state.stamp_ns, state.q)
 
     def latest_state(self) -> RobotState | None:
+        """The newest joint state, after taking what arrived since the last poll (a check just before the
+        first command must see the arm as it is, not as it was up to a poll period ago)."""
+        self.take_states()
         with self._state_lock:
             return self._state
 

@@ -17,10 +17,10 @@ is cut short. The ticks come from a thread of their own that sleeps to the next 
 an executor timer: each of the executor's cycles rebuilds and waits on the node's whole wait set, which cost
 about as much CPU as the step and the publish together (the idle sim at 125 Hz: 17 % of a core on these
 machines with the timer, 10 % without; ``bench/bench_driver.py --sections idle``), and the sim runs beside
-the design's workers for the whole design. The executor serves the command subscriptions; a lock keeps the two threads out of the model at
-once. Parameters (the params YAML):
-``driver.control_rate``, ``driver.sim_max_acceleration`` (rad/s², the arm's own limit), ``driver.sim_latency``
-(s), ``driver.sim_noise`` (rad) and ``driver.sim_initial_joints`` (rad; by default tool0 10 cm behind and
+the design's workers for the whole design. The executor serves the command subscriptions; a lock keeps the
+two threads out of the model at once. Parameters (the params YAML): ``driver.control_rate``,
+``driver.sim_max_acceleration`` (rad/s², the arm's own limit), ``driver.sim_latency`` (s), ``driver.sim_noise``
+(rad) and ``driver.sim_initial_joints`` (rad; by default tool0 10 cm behind and
 above the grasp pose). Position and velocity limits are the URDF's.
 """
 

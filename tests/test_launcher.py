@@ -44,10 +44,16 @@ def test_design_without_a_mesh_is_a_usage_error():
     assert "the following arguments are required: mesh" in out.stderr
 
 
-def test_second_setup_is_quick_and_changes_nothing():
-    out = pg("setup")
-    assert out.returncode == 0, out.stderr
-    assert "colcon build" not in out.stderr  # nothing changed since the suite started: no rebuild
+def test_setup_rebuilds_nothing_and_compiles_the_kernels_once():
+    """Nothing changed since the suite started: no rebuild. The first setup of these sources compiles the
+    kernels (unless one did already); the next one finds them compiled and is quick."""
+    first = pg("setup")
+    assert first.returncode == 0, first.stderr
+    assert "colcon build" not in first.stderr
+    assert "warning" not in first.stderr, first.stderr
+    second = pg("setup")
+    assert second.returncode == 0, second.stderr
+    assert "colcon build" not in second.stderr and "compiling" not in second.stderr, second.stderr
 
 
 def test_msg_change_changes_the_build_key(tmp_path, monkeypatch):

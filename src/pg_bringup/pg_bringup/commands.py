@@ -3,7 +3,7 @@ runs before any dependency is installed, so this module uses the standard librar
 """
 
 COMMANDS: dict[str, str] = {
-    "setup": "create .venv, install the pinned dependencies, build the colcon workspace (idempotent)",
+    "setup": "create .venv, install the pinned dependencies, build the workspace, compile the kernels (idempotent)",
     "test": "run the linters and the whole test suite (what CI runs)",
     "lint": "ruff check + ruff format --check",
     "demo": "design a gripper for the bundled object end to end, including the simulated pick",

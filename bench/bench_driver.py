@@ -30,7 +30,6 @@ A section is a function ``(args) -> None`` registered in ``SECTIONS``.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import tempfile
 import time
@@ -204,19 +203,11 @@ def bench_jitter(args: argparse.Namespace) -> None:
                 rosproc.stop(sim)
 
 
-def process_cpu_s(pid: int) -> float:
-    """User + system CPU seconds of every thread of a process so far."""
-    ticks = 0
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
-        ticks += int(fields[11]) + int(fields[12])  # utime, stime
-    return ticks / os.sysconf("SC_CLK_TCK")
-
-
 def bench_idle(args: argparse.Namespace) -> None:
     """CPU of the idle design graph per process; see the module docstring."""
     sys.path.insert(0, str(ROOT / "tests"))
     import rosproc
+    from bench_recorder import cpu_seconds
 
     from pg_bringup.design_cli import default_params_file
     from pg_bringup.graph import graph_nodes
@@ -239,11 +230,11 @@ def bench_idle(args: argparse.Namespace) -> None:
             with Supervisor(nodes, default_params_file(), log_dir=Path(tmp), echo=None, extra_args=extra) as sup:
                 time.sleep(args.idle_settle)
                 pids = {label: sup.pid(label) for label in labels}
-                before = {label: process_cpu_s(pid) for label, pid in pids.items()}
+                before = {label: cpu_seconds(pid) for label, pid in pids.items()}
                 t0 = time.monotonic()
                 time.sleep(args.idle_window)
                 elapsed = time.monotonic() - t0
-                used = {label: (process_cpu_s(pid) - before[label]) / elapsed for label, pid in pids.items()}
+                used = {label: (cpu_seconds(pid) - before[label]) / elapsed for label, pid in pids.items()}
                 if not all(sup.running().values()):
                     raise RuntimeError(f"a node stopped during the window: {sup.running()}")
             cells = " ".join(f"{100 * used[label]:9.1f}" for label in labels)

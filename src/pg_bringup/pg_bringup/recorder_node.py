@@ -50,7 +50,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProf
 from std_srvs.srv import Trigger
 
 from pg_bringup.mcap_io import BagWriter, QosProfile, default_share_dirs, split_type
-from pg_ros.helper_node import helper_node
+from pg_ros.helper_node import helper_node, take_queued
 
 DEFAULT_TOPICS = (
     "/forward_position_controller/commands:std_msgs/msg/Float64MultiArray",
@@ -245,13 +245,9 @@ class RecorderNode(Node):
                 continue
             batch = 0
             try:
-                with sub.handle:  # as the executor takes: the handle stays valid while it is used
-                    while batch < self.depth:
-                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                        if taken is None:
-                            break
-                        self.write(topic, *taken)
-                        batch += 1
+                for data, info in take_queued(sub, self.depth):
+                    self.write(topic, data, info)
+                    batch += 1
             except InvalidHandle:
                 return  # destroyed while shutting down
             self.largest_batch = max(self.largest_batch, batch)

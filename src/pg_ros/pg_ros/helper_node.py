@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 from rclpy.node import Node
+from rclpy.subscription import Subscription
 
 
 def helper_node(owner: Node, suffix: str) -> Node:
@@ -18,3 +21,16 @@ def helper_node(owner: Node, suffix: str) -> Node:
         use_global_arguments=False,
         start_parameter_services=False,
     )
+
+
+def take_queued(sub: Subscription, limit: int | None = None) -> Iterator[tuple[object, dict]]:
+    """What ``sub`` has queued, oldest first, as (message, message info) pairs; at most ``limit``. Taken as
+    an executor takes, the handle held while it is used (InvalidHandle once the subscription is destroyed)."""
+    taken = 0
+    with sub.handle:
+        while limit is None or taken < limit:
+            item = sub.handle.take_message(sub.msg_type, sub.raw)
+            if item is None:
+                return
+            taken += 1
+            yield item

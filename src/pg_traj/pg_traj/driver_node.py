@@ -50,10 +50,9 @@ the commands out and the stream timer on a helper node ``<name>_io`` spun by its
 executor in a thread of its own. The joint states are not taken by an executor: a thread takes what the
 subscription (on a helper node ``<name>_state`` that nothing spins) has queued every ``STATE_POLL`` s
 (``STATE_POLL_RUN`` while a pick runs), each state with its reception time, and every read of the newest
-state takes what came since first. Why: an executor wakes, rebuilds
-its wait set and waits again for every message, ~1 ms of CPU per state on these machines, 14 % of a core at
-125 Hz whether or not a pick runs; taken in batches the idle driver costs 3-4 %
-(``bench/bench_driver.py --sections idle``).
+state takes what came since first. Why: an executor wakes, rebuilds its wait set and waits again for every
+message, ~1 ms of CPU per state on these machines, 14 % of a core at 125 Hz whether or not a pick runs;
+taken in batches the idle driver costs 3-4 % (``bench/bench_driver.py --sections idle``).
 
 **Result.** ``success`` when the plan ran to its end and the arm came within ``driver.goal_tolerance`` of
 the final position within ``driver.settle_timeout``; ``max_tracking_error``: the largest
@@ -91,7 +90,7 @@ from pg_core.params import DriverParams
 from pg_core.robot import JOINT_NAMES, default_robot
 from pg_msgs.action import ExecutePick
 from pg_ros.convert import error_msg, keyframes_from_msg
-from pg_ros.helper_node import helper_node
+from pg_ros.helper_node import helper_node, take_queued
 from pg_ros.node_params import declare_params
 from pg_ros.stage_server import GoalContext, StageServer, run_node
 from pg_traj.timing import Limits, TimedTrajectory, plan_pick, stop_profile
@@ -272,11 +271,11 @@ class DriverNode(Node):
         self._state: RobotState | None = None
         self._state_lock = threading.Lock()
         self._run: PickRun | None = None
-        # The control loop (joint states in, commands out, the stream timer) lives on a second node spun by its
-        # own single-threaded executor: rclpy's multi-threaded executor costs far more per callback, and a
-        # 125–500 Hz loop on it both loads the CPU and delays the timer. The names are resolved by this node,
-        # so remappings given to the process apply; the helper ignores the process arguments (a __node
-        # remapping would otherwise give it this node's name).
+        # The commands out and the stream timer live on a second node spun by its own single-threaded
+        # executor: rclpy's multi-threaded executor costs far more per callback, and a 125–500 Hz loop on it
+        # both loads the CPU and delays the timer. The joint states come in on a third that nothing spins
+        # (see the module docstring). The names are resolved by this node, so remappings given to the
+        # process apply.
         self.io = helper_node(self, "io")
         self.state_node = helper_node(self, "state")
         self._take_lock = threading.Lock()
@@ -333,11 +332,9 @@ class DriverNode(Node):
     def take_states(self) -> None:
         """Every queued joint state, oldest first, each received at the time DDS received it (the message
         info's system-clock stamp, moved onto the monotonic clock)."""
-        sub = self._states
         offset = time.monotonic() - time.time_ns() * 1e-9
-        with self._take_lock, sub.handle:  # one taker at a time keeps the states in their order
-            while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
-                msg, info = taken
+        with self._take_lock:  # one taker at a time keeps the states in their order
+            for msg, info in take_queued(self._states):
                 received_ns = info.get("received_timestamp") or 0
                 if received_ns:
                     self.on_state(msg, min(received_ns * 1e-9 + offset, time.monotonic()), received_ns)

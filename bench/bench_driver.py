@@ -178,7 +178,7 @@ def bench_jitter(args: argparse.Namespace) -> None:
                         for _ in range(args.jitter_repeats):
                             first = len(stamps)
                             goal = ExecutePick.Goal(keyframes=keyframes_msg(KEYFRAMES), mode=mode)
-                            handle = rosproc.wait_future(client.send_goal_async(goal), 10, "goal")
+                            handle = client.send_goal_answered(goal)
                             result = rosproc.wait_future(handle.get_result_async(), 120, "result").result
                             time.sleep(0.3)
                             got = np.array(stamps[first:], dtype=np.int64).reshape(-1, 2)

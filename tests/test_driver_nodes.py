@@ -142,13 +142,8 @@ class Rig:
         feedback: list[tuple[float, str, float]] = []
         goal = ExecutePick.Goal(keyframes=keyframes_msg(keyframes), mode=mode)
         first_state = len(self.states)
-        handle = rosproc.wait_future(
-            self.client.send_goal_async(
-                goal,
-                feedback_callback=lambda f: feedback.append((time.monotonic(), f.feedback.phase, f.feedback.progress)),
-            ),
-            10,
-            "goal acceptance",
+        handle = self.client.send_goal_answered(
+            goal, feedback_callback=lambda f: feedback.append((time.monotonic(), f.feedback.phase, f.feedback.progress))
         )
         assert handle.accepted
         future = handle.get_result_async()
@@ -292,7 +287,7 @@ def other_driver(rig: Rig, name: str, *args: str, listens: bool = True):
 
         def send(mode: str = "trajectory"):
             goal = ExecutePick.Goal(keyframes=keyframes_msg(KEYFRAMES), mode=mode)
-            handle = rosproc.wait_future(client.send_goal_async(goal), 10, "goal")
+            handle = client.send_goal_answered(goal)
             return rosproc.wait_future(handle.get_result_async(), 20, "result")
 
         yield send

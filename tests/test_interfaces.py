@@ -70,7 +70,7 @@ def test_action_round_trip(echo, name):
     else:
         goal.mode = "4321"
     feedback = []
-    handle = rosproc.wait_future(client.send_goal_async(goal, feedback_callback=feedback.append), 20, "send goal")
+    handle = client.send_goal_answered(goal, feedback_callback=feedback.append)
     assert handle.accepted
     result = rosproc.wait_future(handle.get_result_async(), 20, "result")
     assert to_data(result.result) == to_data(fill(cls.Result(), 4323))

@@ -108,7 +108,7 @@ def recorded_run(tmp_path_factory):
                 marker_pub.publish(fill(MarkerArray(), 100 + k))
                 time.sleep(0.02)
             goal = ExecutePick.Goal(keyframes=keyframes_msg(KEYFRAMES), mode="stream")
-            handle = rosproc.wait_future(client.send_goal_async(goal), 10, "goal")
+            handle = client.send_goal_answered(goal)
             result = rosproc.wait_future(handle.get_result_async(), 60, "result").result
             time.sleep(0.5)
             rec.send_signal(signal.SIGINT)

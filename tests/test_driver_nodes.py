@@ -313,7 +313,8 @@ def test_unknown_robot_state_is_refused(rig):
         rig.start_sim()
     # Fresh states but no controller on the stream topic (the UR driver loads it inactive): refused too.
     remap = "/forward_position_controller/commands:=/inactive_controller/commands"
-    with other_driver(rig, "no_controller", "-p", "driver.state_wait:=1.0", "-r", remap) as send:
+    # As long a wait as the rig's driver has: a new reader reached the sim's states after up to 2.7 s here.
+    with other_driver(rig, "no_controller", "-p", "driver.state_wait:=3.0", "-r", remap) as send:
         response = send("stream")
         assert response.result.error.code == ErrorCode.CONTROLLER_INACTIVE, response.result.error.message
         assert "/inactive_controller/commands" in response.result.error.message

@@ -9,6 +9,7 @@ why (a plain rejection carries no reason in ROS 2).
 
 from __future__ import annotations
 
+import faulthandler
 import sys
 import threading
 import time
@@ -115,8 +116,10 @@ class StageServer:
 def run_node(factory: Callable[[], Node], threads: int = 4, argv: list[str] | None = None) -> int:
     """Process main of a node: init, spin a MultiThreadedExecutor, clean shutdown on Ctrl-C/SIGTERM.
 
-    A bad parameter at start-up ends the process with exit code 2 and one line naming the parameter.
+    A bad parameter at start-up ends the process with exit code 2 and one line naming the parameter. A crash
+    in native code (numba, rclpy, Fast DDS) prints every thread's Python stack to the log (faulthandler).
     """
+    faulthandler.enable()
     rclpy.init(args=argv if argv is not None else sys.argv)
     node = None
     executor = MultiThreadedExecutor(num_threads=threads)

@@ -25,6 +25,7 @@ from pg_bringup.ros_client import ClientError, RosClient, default_params_file
 from pg_bringup.supervisor import Supervisor, SupervisorError
 from pg_core.errors import ErrorCode
 from pg_core.params import ParamError
+from pg_core.record import OutputFolderError, check_output_folder
 from pg_msgs.action import DesignGripper
 from pg_ros.action_client import LockedActionClient
 from pg_ros.convert import parameters_msg
@@ -62,6 +63,11 @@ def run_design(args: argparse.Namespace) -> int:
         print("pg design: --workers must be at least 1", file=sys.stderr)
         return 2
     out = (args.out or ROOT / "out" / Path(args.mesh).stem).resolve()
+    try:
+        check_output_folder(out)
+    except OutputFolderError as exc:
+        print(f"pg design: {exc.message}", file=sys.stderr)
+        return 2
     goal = DesignGripper.Goal(
         object=spec, parameters=parameters_msg(overrides), output_dir=str(out), execute=args.execute, quick=args.quick
     )
@@ -178,10 +184,10 @@ def send(client: LockedActionClient, goal, timeout: float) -> int:
 
 
 def summary(result) -> None:
-    record = Path(result.record_path)
-    doc = json.loads(record.read_text()) if record.is_file() else {}
+    record = Path(result.record_path) if result.record_path else None
+    doc = json.loads(record.read_text()) if record is not None and record.is_file() else {}
     verdict = "SUCCESS" if result.success else f"FAILED ({ErrorCode(result.error.code).name}): {result.error.message}"
-    lines = [f"design: {verdict}", f"record: {record.parent}"]
+    lines = [f"design: {verdict}", f"record: {record.parent if record is not None else 'not written'}"]
     if "gripper" in doc:
         g = doc["gripper"]
         lines.append(f"gripper: {g['mass_g']:.1f} g, {g['volume_cm3']:.1f} cm3, voxel {g['voxel_mm']:.1f} mm")

@@ -30,7 +30,7 @@ from pg_bringup.quick import QUICK_OVERRIDES
 from pg_bringup.report import write_report
 from pg_bringup.verify import verify_design
 from pg_core.errors import ErrorCode, PgError
-from pg_core.record import plain, write_record
+from pg_core.record import OutputFolderError, check_output_folder, plain, write_record
 from pg_msgs.action import DesignGripper, ExecutePick, OptimizeTopology, OptimizeTrajectory
 from pg_msgs.srv import GenerateGraspCandidates
 from pg_ros.action_client import LockedActionClient
@@ -123,6 +123,11 @@ class Orchestrator(Node):
         overrides = [*(parameters_msg(QUICK_OVERRIDES).overrides if goal.quick else []), *goal.parameters.overrides]
         goal.parameters.overrides = overrides
         result = DesignGripper.Result()
+        try:
+            check_output_folder(out_dir)  # refused before minutes of work, and nothing there is touched
+        except OutputFolderError as exc:
+            result.error = error_msg(exc.code, exc.message)
+            return result
         stage = "candidates"
         try:
             run.params = parameters_from_msg(goal.parameters, self.params)
@@ -164,7 +169,14 @@ class Orchestrator(Node):
         time.sleep(RECORD_SETTLE)
         run.mcap_path = self._split_recording()
         record, files = build_record(run)
-        path = write_record(out_dir, record, files)
+        try:
+            path = write_record(out_dir, record, files)
+        except (OutputFolderError, OSError) as exc:  # e.g. the folder changed or the disk is full meanwhile
+            kept = f"; the recording stays at {run.mcap_path}" if run.mcap_path else ""
+            message = f"the design record was not written: {exc}{kept}"
+            self.get_logger().error(message)
+            result.error = error_msg(getattr(exc, "code", ErrorCode.INTERNAL), message)
+            return result
         try:
             write_report(out_dir)
         except Exception as exc:  # a report problem must not lose the record

@@ -37,11 +37,10 @@ import trimesh
 from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
-from pg_core.record import RecordError, validate_record
+from pg_core.record import REPORT_NAME, RecordError, validate_record
 from pg_core.robot import default_robot
 from pg_core.transforms import pose_to_matrix
 
-REPORT_NAME = "report.html"
 MM = 1000.0  # mm per m
 PICTURE_FACES = 12000  # faces drawn per still picture at most (decimated above): Agg time grows with them
 FILM_FACES = 3000  # faces per filmstrip frame

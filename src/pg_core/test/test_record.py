@@ -1,11 +1,12 @@
-"""The design record: schema validation, atomic write, the previous record kept."""
+"""The design record: schema validation, atomic write, the previous record kept, a user's folders never touched."""
 
 import json
 
 import numpy as np
 import pytest
 
-from pg_core.record import RecordError, read_record, write_record
+from pg_core.errors import ErrorCode
+from pg_core.record import OutputFolderError, RecordError, foreign_entries, read_record, write_record
 from pg_core.robot import JOINT_NAMES
 
 
@@ -62,3 +63,87 @@ def test_non_finite_numbers_become_null(tmp_path):
     rec["grasp"] = {"contacts": contacts, "partial_min_wrench": np.inf, "finger_length": 0.1}
     write_record(tmp_path / "p", rec, {})
     assert read_record(tmp_path / "p")["grasp"]["partial_min_wrench"] is None
+
+
+def _tree(folder):
+    """Every file under ``folder`` with its bytes (what a user would miss if it changed)."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_a_users_folder_is_refused_and_left_as_it_is(tmp_path):
+    desktop = tmp_path / "Desktop"
+    desktop.mkdir()
+    (desktop / "thesis.txt").write_text("four years of work")
+    (desktop / "design.json").write_text('{"my": "own json"}')  # not one of our records
+    before = _tree(tmp_path)
+    for _ in range(2):
+        with pytest.raises(OutputFolderError, match=r"thesis\.txt") as excinfo:
+            write_record(desktop, minimal(), {"a.txt": b"x"})
+        assert excinfo.value.code == ErrorCode.OUTPUT_DIR_NOT_A_RECORD
+    assert _tree(tmp_path) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["Desktop"]
+
+
+def test_a_file_in_place_of_the_folder_is_refused(tmp_path):
+    (tmp_path / "part").write_text("a file")
+    with pytest.raises(OutputFolderError, match="is a file"):
+        write_record(tmp_path / "part", minimal(), {})
+    assert (tmp_path / "part").read_text() == "a file"
+
+
+def test_an_empty_folder_is_filled_in_place(tmp_path):
+    out = tmp_path / "part"
+    out.mkdir()
+    inode = out.stat().st_ino
+    write_record(out, minimal(), {"a.txt": b"first"})
+    assert out.stat().st_ino == inode and (out / "a.txt").read_bytes() == b"first"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["part"]
+
+
+def test_a_users_previous_folder_is_never_replaced(tmp_path):
+    out = tmp_path / "part"
+    write_record(out, minimal(), {"a.txt": b"first"})
+    users = tmp_path / "part.previous"
+    users.mkdir()
+    (users / "thesis.txt").write_text("mine")
+    before = _tree(tmp_path)
+    with pytest.raises(OutputFolderError, match=r"part\.previous is in the way.*thesis.txt"):
+        write_record(out, minimal(), {"a.txt": b"second"})
+    assert _tree(tmp_path) == before
+
+
+def test_a_file_a_user_added_to_a_record_keeps_it_from_being_moved_or_deleted(tmp_path):
+    out = tmp_path / "part"
+    write_record(out, minimal(), {"a.txt": b"first"})
+    (out / "report.html").write_text("<html>")  # the report is ours
+    write_record(out, minimal(), {"a.txt": b"second"})
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(OutputFolderError, match=r"notes\.txt"):
+        write_record(out, minimal(), {"a.txt": b"third"})
+    assert (out / "notes.txt").read_text() == "mine"
+    (out / "notes.txt").unlink()
+    (tmp_path / "part.previous" / "notes.txt").write_text("mine too")
+    with pytest.raises(OutputFolderError, match=r"notes\.txt"):
+        write_record(out, minimal(), {"a.txt": b"third"})
+    assert (tmp_path / "part.previous" / "notes.txt").read_text() == "mine too"
+
+
+def test_records_rotate_each_replacing_the_one_before(tmp_path):
+    out = tmp_path / "part"
+    for content in (b"first", b"second", b"third"):
+        write_record(out, minimal(), {"a.txt": content})
+        (out / "report.html").write_text("<html>")
+    assert (out / "a.txt").read_bytes() == b"third"
+    assert (tmp_path / "part.previous" / "a.txt").read_bytes() == b"second"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["part", "part.previous"]
+
+
+def test_foreign_entries_names_what_is_not_ours(tmp_path):
+    assert foreign_entries(tmp_path / "missing") == []
+    write_record(tmp_path / "rec", minimal(), {"a.txt": b"x"})
+    (tmp_path / "rec" / ".report.html.123.partial").write_text("")
+    assert foreign_entries(tmp_path / "rec") == []
+    (tmp_path / "rec" / "b.txt").write_text("")
+    assert foreign_entries(tmp_path / "rec") == ["b.txt"]
+    (tmp_path / "rec" / "design.json").write_text("[1, 2]")
+    assert foreign_entries(tmp_path / "rec") == [".report.html.123.partial", "a.txt", "b.txt", "design.json"]

@@ -14,6 +14,7 @@ uint16 BAD_POSE = 10
 uint16 BELOW_FLOOR = 11
 uint16 BAD_PARAMETER = 12
 uint16 UNREACHABLE_POSE = 13
+uint16 OUTPUT_DIR_NOT_A_RECORD = 14  # the output folder holds what no design record of ours wrote
 uint16 NO_STABLE_CANDIDATE = 20
 uint16 NO_REACHABLE_CANDIDATE = 21
 uint16 NO_TRAJECTORY = 30

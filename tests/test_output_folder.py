@@ -1,0 +1,116 @@
+"""A user's folder named as the output of a design is never renamed, filled or deleted: through the CLI
+(refused before the graph starts, exit 2) and through the orchestrator's action (a specific error, the node
+stays up and takes the next goal)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+import rosproc
+
+from pg_bringup.graph import NodeSpec
+from pg_bringup.ros_client import default_params_file
+from pg_bringup.supervisor import Supervisor
+from pg_core.errors import ErrorCode
+from pg_core.record import write_record
+from pg_msgs.action import DesignGripper
+from pg_ros.action_client import LockedActionClient
+
+ROOT = Path(__file__).resolve().parents[1]
+MESH = ROOT / "bench/objects/pallet.stl"
+
+
+def tree(folder: Path) -> dict[str, bytes]:
+    """Every file and folder under ``folder`` (a folder maps to b"")."""
+    return {str(p.relative_to(folder)): (p.read_bytes() if p.is_file() else b"") for p in sorted(folder.rglob("*"))}
+
+
+def design(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [str(ROOT / "pg"), "design", str(MESH), *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=dict(os.environ),
+    )
+
+
+def users_desktop(home: Path) -> Path:
+    desktop = home / "Desktop"
+    (desktop / "photos").mkdir(parents=True)
+    (desktop / "thesis.txt").write_text("four years of work")
+    (desktop / "photos" / "cat.jpg").write_bytes(b"\xff\xd8 a cat")
+    return desktop
+
+
+def test_the_cli_refuses_a_users_folder_twice_and_touches_nothing(tmp_path):
+    desktop = users_desktop(tmp_path)
+    before = tree(tmp_path)
+    for _ in range(2):
+        run = design("--quick", "--out", str(desktop))
+        assert run.returncode == 2, run.stderr
+        assert "thesis.txt" in run.stderr and "no design record of ours wrote" in run.stderr
+        assert "Traceback" not in run.stderr and "starting the node graph" not in run.stderr
+    assert tree(tmp_path) == before  # no Desktop.previous, no Desktop.logs, no staging folder
+
+
+def test_the_cli_refuses_when_the_previous_record_would_replace_a_users_folder(tmp_path):
+    out = tmp_path / "part"
+    write_record(out, minimal_record(), {"a.txt": b"first"})
+    users = tmp_path / "part.previous"
+    users.mkdir()
+    (users / "thesis.txt").write_text("mine")
+    before = tree(tmp_path)
+    run = design("--quick", "--out", str(out))
+    assert run.returncode == 2, run.stderr
+    assert "part.previous is in the way" in run.stderr and "thesis.txt" in run.stderr
+    assert tree(tmp_path) == before
+
+
+@pytest.mark.ros
+def test_the_orchestrator_answers_a_users_folder_with_a_specific_error_and_stays_up(tmp_path):
+    rosproc.isolate_domain()
+    desktop = users_desktop(tmp_path / "home")
+    before = tree(tmp_path / "home")
+    spec = NodeSpec("orchestrator", "pg_bringup", "orchestrator_node")
+    with (
+        Supervisor([spec], default_params_file(), tmp_path / "logs", echo=None) as sup,
+        rosproc.client_node("output_folder_test") as node,
+    ):
+        client = LockedActionClient(node, DesignGripper, "/design_gripper")
+        assert client.wait_for_server(timeout_sec=60)
+        for _ in range(2):
+            goal = DesignGripper.Goal(output_dir=str(desktop))
+            goal.object.mesh_path = str(MESH)
+            started = time.monotonic()
+            handle = client.send_goal_answered(goal)
+            assert handle.accepted
+            result = rosproc.wait_future(handle.get_result_async(), 30, "result").result
+            assert time.monotonic() - started < 30
+            assert not result.success and result.error.code == ErrorCode.OUTPUT_DIR_NOT_A_RECORD
+            assert "thesis.txt" in result.error.message and result.record_path == ""
+        assert sup.running()["orchestrator"] and sup.restarts("orchestrator") == 0
+    assert tree(tmp_path / "home") == before
+
+
+def minimal_record() -> dict:
+    """The smallest record the schema accepts (what a design that failed at once would write)."""
+    from pg_core.robot import JOINT_NAMES
+
+    return {
+        "success": False,
+        "error": {"code": 0, "name": "OK", "message": ""},
+        "object": {"mesh": "object.stl", "units": "m", "pose_in_base": [0.1, 0.6, 0.0, 0, 0, 0, 1.0]},
+        "robot": {
+            "urdf": "ur5_robot.urdf",
+            "base_frame": "base_link",
+            "flange_frame": "tool0",
+            "joint_names": JOINT_NAMES,
+        },
+        "parameters": {"grasp": {"mu": 0.5}, "traj": {"floor_clearance": 0.05}},
+        "timing": {"total_s": 0.0},
+    }

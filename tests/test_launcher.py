@@ -6,9 +6,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
 import bootstrap  # noqa: E402
+import system_packages  # noqa: E402
 
 
 def pg(*args: str) -> subprocess.CompletedProcess:
@@ -88,3 +91,20 @@ def test_cmake_fix_is_idempotent(tmp_path, monkeypatch):
     (venv / ".stamps" / "cmake-fix").unlink()
     assert bootstrap.fix_cmake_paths() == 0  # nothing left to rewrite
     assert f.read_text() == 'INTERFACE_INCLUDE_DIRECTORIES "/here/include;/here/numpy"'
+
+
+def test_system_packages_says_how_to_install_what_is_missing_when_not_root(monkeypatch, capsys):
+    packages = system_packages
+    monkeypatch.setattr(packages.shutil, "which", lambda name: None)
+    monkeypatch.setattr(packages.os, "geteuid", lambda: 1000)
+    monkeypatch.setattr(packages, "install", lambda names: pytest.fail("must not install when not root"))
+    assert packages.missing_packages() == [("chromium", packages.PACKAGES[0][0])]
+    assert packages.ensure() == 1
+    assert "sudo apt-get update && apt-get install -y chromium" in capsys.readouterr().err
+
+
+def test_system_packages_does_nothing_when_everything_is_there(monkeypatch):
+    packages = system_packages
+    monkeypatch.setattr(packages.shutil, "which", lambda name: f"/usr/bin/{name}")
+    monkeypatch.setattr(packages, "install", lambda names: pytest.fail("nothing to install"))
+    assert packages.missing_packages() == [] and packages.ensure() == 0

@@ -25,6 +25,8 @@ def cmd_test(args: list[str]) -> int:
     if rc:
         print("pg test: lint failed (run ./pg lint, or ruff format . to fix formatting)", file=sys.stderr)
         return rc
+    # What the suite needs outside the venv (Chromium); a test that needs a missing one fails with the hint.
+    subprocess.call([sys.executable, str(ROOT / "tools" / "system_packages.py")], cwd=ROOT)
     print("== pytest", flush=True)
     rc = subprocess.call([sys.executable, "-m", "pytest", *args], cwd=ROOT)
     if rc == 5:

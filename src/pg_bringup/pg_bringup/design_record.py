@@ -94,6 +94,7 @@ def build_record(run: RunOutcome) -> tuple[dict[str, Any], dict[str, bytes | Pat
             "source": run.source or run.scene.source,
             "units": run.scene.units,
             "pose_in_base": matrix_to_pose(run.scene.T_base_object),
+            "repairs": list(run.scene.repairs),
         }
     else:
         record["object"] = {

@@ -132,6 +132,8 @@ class Orchestrator(Node):
         try:
             run.params = parameters_from_msg(goal.parameters, self.params)
             run.scene = scene_from_spec(goal.object, run.params)
+            for repair in run.scene.repairs:
+                self.get_logger().warning(f"the object mesh: {repair}")
             cands = self.stage_candidates(goal, ctx, run)
             stage = "trajectory"
             wins = self.stage_trajectory(goal, ctx, run, cands)

@@ -20,6 +20,8 @@ FORMATS = ("stl", "obj", "ply", "off", "glb", "gltf")
 # Sizes (bounding-box diagonal, metres) a graspable object of a UR5 can have.
 MIN_EXTENT = 0.005
 MAX_EXTENT = 1.0
+DEBRIS_VOLUME = 1e-9  # m³ (1 mm³): a shell enclosing less is a sliver, not a part
+CONTACT_TOLERANCE = 1e-6  # m: a point this close to a surface counts as on it
 
 
 @dataclass
@@ -118,14 +120,59 @@ def validate(
         )
     bodies = mesh.split(only_watertight=False)
     if len(bodies) > 1:
-        raise PgError(
-            ErrorCode.MULTIPLE_BODIES,
-            f"the mesh has {len(bodies)} separate bodies: give one object (e.g. join them into one solid)",
-        )
+        mesh, notes = one_body(bodies)
+        report.notes.extend(notes)
     trimesh.repair.fix_normals(mesh)
     if mesh.volume <= 0:
         raise PgError(ErrorCode.DEGENERATE_MESH, "the mesh encloses no volume")
     return mesh, report
+
+
+def one_body(bodies: list[trimesh.Trimesh]) -> tuple[trimesh.Trimesh, list[str]]:
+    """The one rigid part that closed ``bodies`` (shells of one mesh, metres) stand for, and notes on what
+    was dropped or joined.
+
+    The body enclosing the most volume is the part. Another shell is debris, dropped, when it lies inside
+    the part (a sliver or cavity a scan or CAD export left there: no finger can reach it) or encloses less
+    than ``DEBRIS_VOLUME``; it is joined to the part when the two overlap (an assembly exported without its
+    union). A shell of real volume apart from the part raises MULTIPLE_BODIES with its size and gap.
+    """
+    for body in bodies:
+        trimesh.repair.fix_normals(body)
+    bodies = sorted(bodies, key=lambda body: -abs(body.volume))
+    part, others = bodies[0], bodies[1:]
+    inside, tiny, overlapping, separate = [], [], [], []
+    for body in others:
+        depth = trimesh.proximity.signed_distance(part, body.vertices)  # > 0 inside the part
+        if depth.min() > -CONTACT_TOLERANCE:
+            inside.append(body)
+        elif abs(body.volume) < DEBRIS_VOLUME:
+            tiny.append(body)
+        elif depth.max() > -CONTACT_TOLERANCE:
+            overlapping.append(body)
+        else:
+            separate.append((body, float(-depth.max())))
+    if separate:
+        body, gap = min(separate, key=lambda item: item[1])
+        raise PgError(
+            ErrorCode.MULTIPLE_BODIES,
+            f"the mesh has {1 + len(separate)} separate bodies (besides {len(inside) + len(tiny)} debris shells): "
+            f"one of {1e6 * abs(body.volume):.3g} cm3, {1e3 * float(body.extents.max()):.3g} mm across, lies "
+            f"{1e3 * gap:.3g} mm from the main one: give one object (join them into one solid)",
+        )
+    notes = []
+    if inside or tiny:
+        dropped = inside + tiny
+        notes.append(
+            f"dropped {len(dropped)} debris shell(s) of {1e9 * sum(abs(body.volume) for body in dropped):.3g} mm3 "
+            f"in all ({len(inside)} inside the part, {len(tiny)} enclosing under {1e9 * DEBRIS_VOLUME:g} mm3)"
+        )
+    if overlapping:
+        part = trimesh.boolean.union([part, *overlapping], engine="manifold")
+        notes.append(f"joined {len(overlapping)} overlapping shell(s) into the part (a boolean union)")
+        if len(part.split(only_watertight=False)) != 1:
+            raise PgError(ErrorCode.MULTIPLE_BODIES, "overlapping shells did not join into one solid")
+    return part, notes
 
 
 def _unit_scale(v: np.ndarray, units: str, min_extent: float, max_extent: float) -> tuple[str, float]:

@@ -31,6 +31,7 @@ class Scene:
     floor_z: float = 0.0
     units: str = "m"  # the unit the mesh file was given in
     source: str = ""  # file name or "inline"
+    repairs: tuple[str, ...] = ()  # what loading changed beyond merging and cleaning (e.g. debris dropped)
 
     @property
     def mesh(self) -> trimesh.Trimesh:
@@ -93,6 +94,7 @@ def make_scene(
     robot: UR5 | None = None,
     units: str = "m",
     source: str = "",
+    repairs: tuple[str, ...] = (),
 ) -> Scene:
     """Place the object (``pose`` = T_base_object, or the default placement) and check the scene."""
     robot = robot or default_robot()
@@ -124,7 +126,7 @@ def make_scene(
         )
     if not robot.in_limits(q)[0]:
         raise PgError(ErrorCode.UNREACHABLE_POSE, f"grasp joints {np.round(q, 3).tolist()} are outside the UR5 limits")
-    return Scene(mesh_object, pose, q, t_flange, params.floor_z, units, source)
+    return Scene(mesh_object, pose, q, t_flange, params.floor_z, units, source, tuple(repairs))
 
 
 def rest_pose(mesh_object: trimesh.Trimesh) -> np.ndarray:

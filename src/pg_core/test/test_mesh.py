@@ -165,3 +165,52 @@ def test_hash_changes_with_geometry(box):
     other = box.copy().apply_translation([0.001, 0, 0])
     assert mesh_hash(box) == mesh_hash(box.copy())
     assert mesh_hash(box) != mesh_hash(other)
+
+
+def _sliver(centre, size=0.0003, inverted=True):
+    """A 12-face box of ``size`` (m), its faces turned inward as scans and CAD exports leave them."""
+    sliver = trimesh.creation.box([size, size, size / 10]).apply_translation(centre)
+    if inverted:
+        sliver.invert()
+    return sliver
+
+
+def test_debris_shells_inside_the_part_are_dropped_with_a_note():
+    part = trimesh.creation.box([0.04, 0.08, 0.045])
+    both = trimesh.util.concatenate([part, _sliver([0.005, 0.01, 0.0]), _sliver([-0.01, -0.02, 0.01])])
+    mesh, report = validate(both.vertices, both.faces)
+    assert len(mesh.faces) == 12 and mesh.volume == pytest.approx(0.04 * 0.08 * 0.045)
+    assert report.notes and "dropped 2 debris shell(s)" in report.notes[0] and "2 inside the part" in report.notes[0]
+
+
+def test_a_cavity_inside_the_part_is_dropped():
+    part = trimesh.creation.box([0.05, 0.05, 0.05])
+    cavity = trimesh.creation.icosphere(subdivisions=2, radius=0.01)
+    cavity.invert()
+    mesh, report = validate(*_soup(part, cavity))
+    assert mesh.volume == pytest.approx(0.05**3) and "1 inside the part" in report.notes[0]
+
+
+def test_a_speck_outside_the_part_is_dropped_and_a_real_second_body_is_refused():
+    part = trimesh.creation.box([0.04, 0.04, 0.04])
+    mesh, report = validate(*_soup(part, _sliver([0.05, 0.0, 0.0], inverted=False)))
+    assert len(mesh.faces) == 12 and "1 enclosing under 1 mm3" in report.notes[0]
+    other = trimesh.creation.box([0.01, 0.01, 0.01]).apply_translation([0.05, 0, 0])
+    with pytest.raises(PgError) as e:
+        validate(*_soup(part, other))
+    assert _code(e) == ErrorCode.MULTIPLE_BODIES
+    assert "1 cm3" in e.value.message and "25 mm from the main one" in e.value.message
+
+
+def test_overlapping_shells_are_joined_into_one_solid():
+    part = trimesh.creation.box([0.04, 0.04, 0.04])
+    peg = trimesh.creation.cylinder(radius=0.005, height=0.04).apply_translation([0, 0, 0.03])
+    mesh, report = validate(*_soup(part, peg))
+    assert mesh.is_watertight and len(mesh.split(only_watertight=False)) == 1
+    expected = 0.04**3 + peg.volume * 0.75  # the peg spans z 0.01–0.05 m, the box ends at 0.02 m
+    assert mesh.volume == pytest.approx(expected, rel=1e-3) and "joined 1 overlapping" in report.notes[0]
+
+
+def _soup(*meshes):
+    both = trimesh.util.concatenate(list(meshes))
+    return both.vertices, both.faces

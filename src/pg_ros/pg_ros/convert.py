@@ -127,7 +127,9 @@ def scene_from_spec(spec: ObjectSpec, params: Params) -> Scene:
     pose = pose_from_msg(spec.pose_in_base) if spec.has_pose else None
     if pose is None and spec.rest_pose:
         mesh.apply_transform(rest_pose(mesh))
-    return make_scene(mesh, sp, pose=pose, down=spec.grasp_down, units=report.units, source=source)
+    return make_scene(
+        mesh, sp, pose=pose, down=spec.grasp_down, units=report.units, source=source, repairs=tuple(report.notes)
+    )
 
 
 # ---------------------------------------------------------------- parameters

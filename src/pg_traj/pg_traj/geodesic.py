@@ -133,9 +133,24 @@ def offset_mesh(mesh: trimesh.Trimesh, offset: float, voxel: float = MC_VOXEL) -
     f = out.faces
     out.update_faces((f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0]))
     out.remove_unreferenced_vertices()
+    out = outer_shell(out)
     if out.volume < 0:
         out.invert()
     return out
+
+
+def outer_shell(surface: trimesh.Trimesh) -> trimesh.Trimesh:
+    """The piece of a closed offset surface that bounds it from the outside.
+
+    An outward offset of one solid is one solid, but where it closes the mouth of a hole that widens
+    inside (a narrow channel into a cavity, the small gaps of a figurine) the cavity stays as a shell of
+    its own inside. Nothing from outside can reach it, so for collisions the offset solid is what the
+    outer piece encloses; the outer piece encloses every other, hence the most volume.
+    """
+    pieces = surface.split(only_watertight=False)
+    if len(pieces) <= 1:
+        return surface
+    return max(pieces, key=lambda piece: abs(piece.volume))
 
 
 def remesh(mesh: trimesh.Trimesh, edge: float, max_vertices: int = MAX_VERTICES) -> tuple[trimesh.Trimesh, float]:
@@ -218,7 +233,10 @@ def offset_surface(
     surface, edge = remesh(shell, edge, max_vertices)
     table = all_pairs_geodesics(surface.vertices, surface.faces)
     if not np.all(np.isfinite(table)):
-        raise ValueError("the offset surface falls apart into several pieces: geodesics between them are undefined")
+        raise ValueError(
+            f"the remeshed offset surface (edge {edge:.4g} m) falls apart into several pieces: geodesics "
+            "between them are undefined"
+        )
     out = OffsetSurface(
         np.asarray(surface.vertices), np.asarray(surface.faces, dtype=np.int64), table, float(offset), float(edge)
     )

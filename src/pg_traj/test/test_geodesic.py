@@ -76,3 +76,21 @@ def test_cache_round_trip(tmp_path, monkeypatch):
     third = offset_surface(mesh, 0.003, max_vertices=600, mc_voxel=0.002)
     assert third.build_s > 0
     assert geodesic.cache_dir() == tmp_path
+
+
+def test_a_cavity_whose_narrow_mouth_the_offset_closes_is_not_part_of_the_surface():
+    """A block with a spherical cavity (radius 8 mm) reached through a 2 mm channel: the 2 mm offset closes
+    the channel and the cavity would stay as an inner shell no path from outside can reach."""
+    block = trimesh.creation.box([0.04, 0.04, 0.04])
+    cavity = trimesh.creation.icosphere(subdivisions=3, radius=0.008)
+    channel = trimesh.creation.cylinder(radius=0.001, height=0.03, sections=24)
+    channel.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
+    channel.apply_translation([0.015, 0, 0])
+    part = trimesh.boolean.difference(
+        [block, trimesh.boolean.union([cavity, channel], engine="manifold")], engine="manifold"
+    )
+    assert len(part.split(only_watertight=False)) == 1 and part.volume < 0.04**3 - 2e-6  # one solid, hollow
+    surface = offset_surface(part, 0.002, max_vertices=1500, use_cache=False)
+    assert np.all(np.isfinite(surface.table))
+    assert len(surface.mesh.split(only_watertight=False)) == 1
+    assert np.linalg.norm(surface.vertices, axis=1).min() > 0.02  # only the outside, 2 mm off the faces

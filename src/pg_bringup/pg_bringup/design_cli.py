@@ -2,16 +2,21 @@
 
 When no graph is running (no ``/design_gripper`` server on this ROS domain), the command starts one with
 the supervisor — every node of :func:`pg_bringup.graph.graph_nodes` as its own process, all with the same
-params file — and stops it at the end. Progress is one bar per stage; Ctrl-C cancels the goal (every
-stage stops) and shuts the graph down. Exit codes: 0 success, 1 the design failed (reason on stderr),
-2 bad input, 4 the graph could not be started or reached.
+params file — and stops it at the end. One graph per domain (:mod:`pg_bringup.graph_lock`): a design
+started while another ``./pg design`` runs its graph waits for it to end, and one sent to a busy served
+graph (``./pg serve``) waits for its turn. Progress is one bar per stage; SIGINT (Ctrl-C), SIGTERM and
+SIGHUP cancel the goal (every stage stops, the record of what was done is written) and shut the graph
+down. Exit codes: 0 success, 1 the design failed (reason on stderr), 2 bad input, 4 the graph could not be
+started or reached, 124 past ``--timeout``, 128 + the signal when stopped by one (130, 143, 129).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -19,6 +24,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from pg_bringup.graph import graph_nodes
+from pg_bringup.graph_lock import PRIVATE, SERVED, GraphLock, domain_id
 from pg_bringup.object_args import add_object_args, cli_params, request_overrides, spec_from_args
 from pg_bringup.quick import QUICK_OVERRIDES
 from pg_bringup.ros_client import ClientError, RosClient, default_params_file
@@ -71,28 +77,132 @@ def run_design(args: argparse.Namespace) -> int:
     goal = DesignGripper.Goal(
         object=spec, parameters=parameters_msg(overrides), output_dir=str(out), execute=args.execute, quick=args.quick
     )
-    supervisor = None
+    lock = GraphLock(PRIVATE)
+    started: list[Supervisor] = []  # the graph this CLI starts, if any (listed before its first process)
+    deadline = time.monotonic() + args.timeout
     try:
-        with RosClient("pg_design") as ros:
+        with stop_signals(), RosClient("pg_design") as ros:
             client = LockedActionClient(ros.node, DesignGripper, ACTION)
-            if not client.wait_for_server(timeout_sec=1.5):
-                supervisor = start_graph(args, out)
-                if not client.wait_for_server(timeout_sec=60.0):
-                    raise ClientError(
-                        f"{ACTION} did not appear within 60 s (logs: {out.parent / (out.name + '.logs')})"
-                    )
-            code = send(client, goal, args.timeout)
+            queued = False
+            while True:
+                if not started:
+                    claim_graph(args, out, client, lock, deadline, started)
+                try:
+                    code = send(client, goal, deadline - time.monotonic())
+                    break
+                except BusyError:
+                    if time.monotonic() > deadline:
+                        print(f"pg design: the graph stayed busy for {args.timeout:.0f} s: gave up", file=sys.stderr)
+                        code = TIMED_OUT
+                        break
+                    if not queued:
+                        print("pg design: the graph is busy with another design: queued", file=sys.stderr)
+                        queued = True
+                    time.sleep(QUEUE_POLL)
+    except Interrupted as exc:  # while waiting for a graph (send() handles one during the design)
+        print(f"\npg design: {exc.name}: stopped before the design started", file=sys.stderr)
+        code = exc.exit_code
     except (ClientError, SupervisorError) as exc:
         print(f"pg design: {exc}", file=sys.stderr)
-        code = 4
+        code = TIMED_OUT if isinstance(exc, WaitedTooLongError) else 4
     finally:
-        if supervisor is not None:
-            supervisor.stop()
+        with ignored_signals():  # a second signal must not leave the graph running
+            for supervisor in started:
+                supervisor.stop()
+            lock.release()
     return code
 
 
-def start_graph(args: argparse.Namespace, out: Path) -> Supervisor:
-    """The graph for this run: the user's params file (or the workspace's), the recorder writing run.mcap."""
+class BusyError(Exception):
+    """The orchestrator refused the goal: it is running another design."""
+
+
+class WaitedTooLongError(ClientError):
+    """The graph of another design held this ROS domain past ``--timeout``."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT, SIGTERM or SIGHUP reached the CLI; handled like Ctrl-C, with the shell's exit code 128 + signal."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+        self.name = signal.Signals(signum).name
+        self.exit_code = 128 + signum
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def _raise_interrupted(signum: int, frame) -> None:
+    raise Interrupted(signum)
+
+
+@contextlib.contextmanager
+def stop_signals():
+    """SIGINT, SIGTERM (systemd, CI runners, timeout(1)) and SIGHUP (a closed terminal) raise Interrupted in
+    the main thread, so that every one of them cancels the design and stops the graph."""
+    previous = {sig: signal.signal(sig, _raise_interrupted) for sig in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+@contextlib.contextmanager
+def ignored_signals():
+    previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def claim_graph(
+    args: argparse.Namespace,
+    out: Path,
+    client: LockedActionClient,
+    lock: GraphLock,
+    deadline: float,
+    started: list[Supervisor],
+) -> None:
+    """Make sure one graph serves ``/design_gripper`` on this domain: a served or foreign one, or one this
+    CLI starts (its supervisor goes into ``started``). Waits while another ./pg design runs its own graph
+    here: one graph per domain, never two answering the same action."""
+    announced = False
+    while True:
+        if lock.acquire():
+            if client.wait_for_server(timeout_sec=1.5):  # a graph not started by ./pg (e.g. ros2 launch)
+                lock.release()
+                return
+            start_graph(args, out, started)
+            if not client.wait_for_server(timeout_sec=60.0):
+                raise ClientError(f"{ACTION} did not appear within 60 s (logs: {out.parent / (out.name + '.logs')})")
+            return
+        holder = lock.holder()
+        if holder is not None and holder.role == SERVED:
+            if client.wait_for_server(timeout_sec=60.0):
+                return
+            raise ClientError(f"{holder.describe()} holds this ROS domain but {ACTION} did not answer within 60 s")
+        if time.monotonic() > deadline:
+            raise WaitedTooLongError(f"another design's graph held ROS domain {domain_id()} past --timeout: gave up")
+        if not announced:
+            who = holder.describe() if holder is not None else "another ./pg design"
+            print(
+                f"pg design: {who} runs its graph on ROS domain {domain_id()}: queued until it ends "
+                "(or use ./pg serve for a graph that stays up)",
+                file=sys.stderr,
+            )
+            announced = True
+        time.sleep(QUEUE_POLL)
+
+
+def start_graph(args: argparse.Namespace, out: Path, started: list[Supervisor]) -> None:
+    """Start the graph for this run (the user's params file or the workspace's, the recorder writing
+    run.mcap); its supervisor goes into ``started`` before the first process, so a signal during the
+    start-up still stops every process."""
     params_file = args.params or default_params_file()  # --set overrides travel in the goal
     logs = out.parent / (out.name + ".logs")
     nodes = graph_nodes(workers=args.workers, simulated=not args.real_robot, record=True)
@@ -107,17 +217,21 @@ def start_graph(args: argparse.Namespace, out: Path) -> Supervisor:
             "recorder": ["-p", f"output:={logs / time.strftime('session_%Y%m%d_%H%M%S.mcap')}"],
         },
     )
+    started.append(sup)
     sup.start()
-    return sup
 
 
 TIMED_OUT = 124  # exit code of a design that ran past its --timeout (as timeout(1) has it)
-CANCEL_WAIT = 60.0  # s: how long a cancelled design may take to end and write its record
+CANCEL_WAIT = 60.0  # s: how long a design cancelled for its --timeout may take to end and write its record
+STOP_WAIT = 20.0  # s: the same after a signal, when whoever sent it is waiting for the process to end
+QUEUE_POLL = 1.0  # s: how often a queued design looks for its turn
 
 
 def send(client: LockedActionClient, goal, timeout: float) -> int:
-    """Send the goal, show its progress, print the summary; the exit code: 0 success, 1 failure, 4 busy,
-    ``TIMED_OUT`` past ``timeout`` s (cancelled), 130 on Ctrl-C (cancelled)."""
+    """Send the goal, show its progress, print the summary; the exit code: 0 success, 1 failure, 4 no
+    answer, ``TIMED_OUT`` past ``timeout`` s (cancelled), 128 + the signal on SIGINT/SIGTERM/SIGHUP
+    (cancelled; the summary of what the record holds is printed when it comes in time). Raises BusyError when
+    the orchestrator refuses the goal because it runs another design."""
     bars: dict[str, tqdm] = {}
     tty = sys.stderr.isatty()
     said: dict[str, float] = {}
@@ -153,8 +267,7 @@ def send(client: LockedActionClient, goal, timeout: float) -> int:
             print(f"pg design: the orchestrator did not answer: {exc}", file=sys.stderr)
             return 4
         if not handle.accepted:
-            print("pg design: the orchestrator is busy with another design", file=sys.stderr)
-            return 4
+            raise BusyError()
         result_future = handle.get_result_async()
         while not result_future.done():
             if time.monotonic() > deadline:
@@ -167,14 +280,21 @@ def send(client: LockedActionClient, goal, timeout: float) -> int:
                     summary(result_future.result().result)
                 return TIMED_OUT
             time.sleep(0.1)
-    except KeyboardInterrupt:
-        if handle is not None:
-            print("\npg design: cancelling every stage ...", file=sys.stderr)
-            cancel = handle.cancel_goal_async()
-            end = time.monotonic() + 10
-            while not cancel.done() and time.monotonic() < end:
+    except KeyboardInterrupt as exc:
+        if handle is None:
+            raise
+        signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
+        print(f"\npg design: {signal.Signals(signum).name}: cancelling every stage ...", file=sys.stderr)
+        handle.cancel_goal_async()
+        try:  # the orchestrator ends the stages and writes the record of what was done
+            end = time.monotonic() + STOP_WAIT
+            while not result_future.done() and time.monotonic() < end:
                 time.sleep(0.05)
-        return 130
+            if result_future.done():
+                summary(result_future.result().result)
+        except KeyboardInterrupt:
+            print("pg design: a second signal: not waiting for the record", file=sys.stderr)
+        return 128 + signum
     finally:
         for bar in bars.values():
             bar.close()

@@ -8,6 +8,8 @@ with SIGINT → SIGTERM → SIGKILL, then removes what Fast DDS left in /dev/shm
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import os
 import shutil
 import signal
@@ -21,6 +23,17 @@ from pathlib import Path
 from typing import TextIO
 
 from pg_bringup.graph import NodeSpec
+
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+_LIBC = ctypes.CDLL(None, use_errno=True)  # loaded before any fork: the child only calls into it
+
+
+def _die_with_supervisor(supervisor_pid: int) -> None:
+    """Run in the child before exec: SIGTERM it when the supervising thread's process dies, however it dies
+    (even SIGKILL, which leaves no chance to stop the nodes), so that no node outlives its graph."""
+    _LIBC.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    if os.getppid() != supervisor_pid:  # the supervisor died before prctl took effect
+        os._exit(1)
 
 
 class SupervisorError(RuntimeError):
@@ -157,6 +170,7 @@ class Supervisor:
             bufsize=1,
             env={**os.environ, "PYTHONUNBUFFERED": "1", "RCUTILS_COLORIZED_OUTPUT": "0"},
             start_new_session=True,  # a Ctrl-C in the terminal reaches the supervisor only
+            preexec_fn=functools.partial(_die_with_supervisor, os.getpid()),
         )
         m.started_at = time.monotonic()
         t = threading.Thread(target=self._pump, args=(m.spec.label, m.proc), daemon=True)

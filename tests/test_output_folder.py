@@ -1,9 +1,10 @@
 """A user's folder named as the output of a design is never renamed, filled or deleted: through the CLI
 (refused before the graph starts, exit 2) and through the orchestrator's action (a specific error, the node
-stays up and takes the next goal)."""
+stays up and takes the next goal). A client reads and writes only under the graph's allowed roots."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import time
@@ -18,6 +19,7 @@ from pg_bringup.supervisor import Supervisor
 from pg_core.errors import ErrorCode
 from pg_core.record import write_record
 from pg_msgs.action import DesignGripper
+from pg_msgs.srv import GenerateGraspCandidates
 from pg_ros.action_client import LockedActionClient
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -71,30 +73,72 @@ def test_the_cli_refuses_when_the_previous_record_would_replace_a_users_folder(t
     assert tree(tmp_path) == before
 
 
+def send(client: LockedActionClient, output_dir: Path, mesh: Path = MESH):
+    goal = DesignGripper.Goal(output_dir=str(output_dir))
+    goal.object.mesh_path = str(mesh)
+    started = time.monotonic()
+    handle = client.send_goal_answered(goal)
+    assert handle.accepted
+    result = rosproc.wait_future(handle.get_result_async(), 30, "result").result
+    assert time.monotonic() - started < 30 and not result.success and result.record_path == ""
+    return result
+
+
 @pytest.mark.ros
-def test_the_orchestrator_answers_a_users_folder_with_a_specific_error_and_stays_up(tmp_path):
+def test_the_orchestrator_refuses_a_users_folder_and_any_folder_outside_its_roots_and_stays_up(tmp_path):
     rosproc.isolate_domain()
-    desktop = users_desktop(tmp_path / "home")
-    before = tree(tmp_path / "home")
+    home = tmp_path / "home"
+    desktop = users_desktop(home)
+    outside = tmp_path / "elsewhere"
+    outside.mkdir()
+    (home / "escape").symlink_to(outside)
+    before_home = tree(home)
     spec = NodeSpec("orchestrator", "pg_bringup", "orchestrator_node")
+    roots = {"orchestrator": ["-p", f"output_roots:={json.dumps([str(home)])}"]}
     with (
-        Supervisor([spec], default_params_file(), tmp_path / "logs", echo=None) as sup,
+        Supervisor([spec], default_params_file(), tmp_path / "logs", echo=None, extra_args=roots) as sup,
         rosproc.client_node("output_folder_test") as node,
     ):
         client = LockedActionClient(node, DesignGripper, "/design_gripper")
         assert client.wait_for_server(timeout_sec=60)
         for _ in range(2):
-            goal = DesignGripper.Goal(output_dir=str(desktop))
-            goal.object.mesh_path = str(MESH)
-            started = time.monotonic()
-            handle = client.send_goal_answered(goal)
-            assert handle.accepted
-            result = rosproc.wait_future(handle.get_result_async(), 30, "result").result
-            assert time.monotonic() - started < 30
-            assert not result.success and result.error.code == ErrorCode.OUTPUT_DIR_NOT_A_RECORD
-            assert "thesis.txt" in result.error.message and result.record_path == ""
+            result = send(client, desktop)
+            assert result.error.code == ErrorCode.OUTPUT_DIR_NOT_A_RECORD and "thesis.txt" in result.error.message
+        for where in (outside / "part", home / "escape" / "part", home / ".." / "elsewhere" / "part"):
+            result = send(client, where)
+            assert result.error.code == ErrorCode.PATH_NOT_ALLOWED, result.error.message
+            assert "output_roots" in result.error.message
         assert sup.running()["orchestrator"] and sup.restarts("orchestrator") == 0
-    assert tree(tmp_path / "home") == before
+    assert tree(home) == before_home and tree(outside) == {}  # nothing made, moved or deleted
+
+
+@pytest.mark.ros
+def test_the_grasp_service_reads_mesh_files_only_under_its_roots(tmp_path):
+    rosproc.isolate_domain()
+    meshes, other = tmp_path / "meshes", tmp_path / "other"
+    meshes.mkdir()
+    other.mkdir()
+    (other / "part.stl").write_bytes(MESH.read_bytes())
+    (meshes / "link.stl").symlink_to(other / "part.stl")
+    (meshes / "empty.stl").write_bytes(b"")
+    spec = NodeSpec("pg_grasp", "pg_grasp", "grasp_node")
+    roots = {"pg_grasp": ["-p", f"mesh_roots:={json.dumps([str(meshes)])}"]}
+    with (
+        Supervisor([spec], default_params_file(), tmp_path / "logs", echo=None, extra_args=roots),
+        rosproc.client_node("mesh_roots_test") as node,
+    ):
+        client = node.create_client(GenerateGraspCandidates, "/generate_grasp_candidates")
+        assert client.wait_for_service(timeout_sec=60)
+        for mesh, code in (
+            (other / "part.stl", ErrorCode.PATH_NOT_ALLOWED),
+            (meshes / "link.stl", ErrorCode.PATH_NOT_ALLOWED),  # a link inside that leads out
+            (meshes / ".." / "other" / "part.stl", ErrorCode.PATH_NOT_ALLOWED),
+            (meshes / "empty.stl", ErrorCode.EMPTY_MESH),  # inside: read, and refused for what it holds
+        ):
+            request = GenerateGraspCandidates.Request()
+            request.object.mesh_path = str(mesh)
+            response = rosproc.wait_future(client.call_async(request), 30, "response")
+            assert response.error.code == code, (mesh, response.error.message)
 
 
 def minimal_record() -> dict:

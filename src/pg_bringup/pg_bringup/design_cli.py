@@ -207,16 +207,18 @@ def start_graph(args: argparse.Namespace, out: Path, started: list[Supervisor]) 
     logs = out.parent / (out.name + ".logs")
     nodes = graph_nodes(workers=args.workers, simulated=not args.real_robot, record=True)
     print(f"starting the node graph ({len(nodes)} processes; logs in {logs})", file=sys.stderr)
-    sup = Supervisor(
-        nodes,
-        params_file,
-        log_dir=logs,
-        echo=None,
-        extra_args={
-            "orchestrator": ["-p", f"workers:={args.workers}"],
-            "recorder": ["-p", f"output:={logs / time.strftime('session_%Y%m%d_%H%M%S.mcap')}"],
-        },
-    )
+    # This graph reads only the user's mesh folder and writes only beside the record (see pg_core.paths).
+    extra_args = {
+        spec.label: ["-p", f"mesh_roots:={json.dumps([str(Path(args.mesh).resolve().parent)])}"] for spec in nodes
+    }
+    extra_args["orchestrator"] += [
+        "-p",
+        f"workers:={args.workers}",
+        "-p",
+        f"output_roots:={json.dumps([str(out.parent)])}",
+    ]
+    extra_args["recorder"] += ["-p", f"output:={logs / time.strftime('session_%Y%m%d_%H%M%S.mcap')}"]
+    sup = Supervisor(nodes, params_file, log_dir=logs, echo=None, extra_args=extra_args)
     started.append(sup)
     sup.start()
 

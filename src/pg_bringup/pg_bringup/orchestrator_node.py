@@ -30,6 +30,7 @@ from pg_bringup.quick import QUICK_OVERRIDES
 from pg_bringup.report import write_report
 from pg_bringup.verify import verify_design
 from pg_core.errors import ErrorCode, PgError
+from pg_core.paths import check_within
 from pg_core.record import OutputFolderError, check_output_folder, plain, write_record
 from pg_msgs.action import DesignGripper, ExecutePick, OptimizeTopology, OptimizeTrajectory
 from pg_msgs.srv import GenerateGraspCandidates
@@ -46,7 +47,7 @@ from pg_ros.convert import (
     skeleton_from_msg,
     xyz,
 )
-from pg_ros.node_params import declare_params
+from pg_ros.node_params import declare_mesh_roots, declare_params, declare_roots
 from pg_ros.stage_server import GoalContext, StageServer, run_node
 from pg_traj.timing import plan_pick, write_trajectory_csv
 
@@ -69,6 +70,10 @@ class Orchestrator(Node):
         self.params = declare_params(self)
         self.workers = int(self.declare_parameter("workers", 2).value)
         self.out_root = Path(self.declare_parameter("out_root", "out").value)
+        self.mesh_roots = declare_mesh_roots(self)
+        self.output_roots = declare_roots(
+            self, "output_roots", [str(self.out_root)], "folders a goal's output_dir must lie in"
+        )
         group = ReentrantCallbackGroup()
         self.grasp = self.create_client(GenerateGraspCandidates, GRASP_SERVICE, callback_group=group)
         self.trajs = [
@@ -124,14 +129,15 @@ class Orchestrator(Node):
         goal.parameters.overrides = overrides
         result = DesignGripper.Result()
         try:
+            check_within(out_dir, self.output_roots, "output folder", "output_roots")
             check_output_folder(out_dir)  # refused before minutes of work, and nothing there is touched
-        except OutputFolderError as exc:
+        except PgError as exc:
             result.error = error_msg(exc.code, exc.message)
             return result
         stage = "candidates"
         try:
             run.params = parameters_from_msg(goal.parameters, self.params)
-            run.scene = scene_from_spec(goal.object, run.params)
+            run.scene = scene_from_spec(goal.object, run.params, self.mesh_roots)
             for repair in run.scene.repairs:
                 self.get_logger().warning(f"the object mesh: {repair}")
             cands = self.stage_candidates(goal, ctx, run)

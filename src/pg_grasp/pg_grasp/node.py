@@ -31,7 +31,7 @@ from pg_ros.convert import (
     pose_msg,
     scene_from_spec,
 )
-from pg_ros.node_params import declare_params
+from pg_ros.node_params import declare_mesh_roots, declare_params
 from pg_ros.stage_server import run_node
 
 SERVICE = "generate_grasp_candidates"
@@ -53,6 +53,7 @@ class GraspNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("pg_grasp", **kwargs)
         self.params: Params = declare_params(self, ("scene", "grasp", "traj", "topopt"))
+        self.mesh_roots = declare_mesh_roots(self)
         self.create_service(GenerateGraspCandidates, SERVICE, self.on_request)
         self.get_logger().info(f"serving ~/{SERVICE} (mu={self.params.grasp.mu}, points={self.params.grasp.n_points})")
 
@@ -60,7 +61,7 @@ class GraspNode(Node):
         t0 = time.monotonic()
         try:
             params = parameters_from_msg(request.parameters, self.params)
-            scene = scene_from_spec(request.object, params)
+            scene = scene_from_spec(request.object, params, self.mesh_roots)
             result = generate_candidates(scene, params.grasp, FingerModel.from_params(params.traj, params.topopt))
         except Exception as exc:  # every failure becomes an answer; the node stays up
             response.error = error_from_exception(exc)

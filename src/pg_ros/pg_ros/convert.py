@@ -6,6 +6,7 @@ so candidates convert with the scene's ``T_base_object``. Skeletons are in the f
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -18,6 +19,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from pg_core.errors import ErrorCode, PgError
 from pg_core.mesh import load_mesh, up_axis_rotation, validate
 from pg_core.params import ParamError, Params, params_from_dict
+from pg_core.paths import ANYWHERE, check_within
 from pg_core.robot import JOINT_NAMES
 from pg_core.scene import Scene, make_scene, rest_pose
 from pg_core.transforms import invert, matrix_to_pose, pose_to_matrix, transform_points, transform_vectors
@@ -108,13 +110,15 @@ def pose_from_matrix_checked(t: np.ndarray) -> Pose:
     return pose_msg(t)
 
 
-def scene_from_spec(spec: ObjectSpec, params: Params) -> Scene:
-    """Load/validate the object of ``spec`` and place it: the one way every node turns an ObjectSpec into a Scene."""
+def scene_from_spec(spec: ObjectSpec, params: Params, mesh_roots: Sequence[str] = (ANYWHERE,)) -> Scene:
+    """Load/validate the object of ``spec`` and place it: the one way every node turns an ObjectSpec into a
+    Scene. A ``mesh_path`` outside ``mesh_roots`` is refused (PATH_NOT_ALLOWED) before it is opened."""
     units = spec.units or "auto"
     sp = params.scene
     if spec.mesh_path and (spec.mesh.vertices or spec.mesh.triangles):
         raise PgError(ErrorCode.NOT_A_MESH, "give the object either inline (mesh) or as a file (mesh_path), not both")
     if spec.mesh_path:
+        check_within(spec.mesh_path, mesh_roots, "mesh file", "mesh_roots")
         mesh, report = load_mesh(spec.mesh_path, units=units, min_extent=sp.min_extent, max_extent=sp.max_extent)
         source = spec.mesh_path
     else:

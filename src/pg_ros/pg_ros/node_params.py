@@ -9,9 +9,11 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.node import Node
 
 from pg_core.params import SECTIONS, ParamError, Params, params_from_dict
+from pg_core.paths import ANYWHERE
 
 
 def declare_params(node: Node, sections: Iterable[str] = SECTIONS) -> Params:
@@ -26,3 +28,15 @@ def declare_params(node: Node, sections: Iterable[str] = SECTIONS) -> Params:
         return params_from_dict(values)
     except ParamError as exc:
         raise ParamError(f"node '{node.get_name()}': {exc}") from exc
+
+
+def declare_roots(node: Node, name: str, default: list[str], meaning: str) -> tuple[str, ...]:
+    """Declare the string-array parameter ``name`` (folders; see :mod:`pg_core.paths`) and return its value."""
+    descriptor = ParameterDescriptor(type=ParameterType.PARAMETER_STRING_ARRAY, description=meaning)
+    value = node.declare_parameter(name, default, descriptor).value
+    return tuple(str(root) for root in value if str(root))
+
+
+def declare_mesh_roots(node: Node) -> tuple[str, ...]:
+    """The folders a request's ``mesh_path`` may name (default: anywhere; ``./pg serve`` narrows it)."""
+    return declare_roots(node, "mesh_roots", [ANYWHERE], "folders the mesh files of requests must lie in")

@@ -28,7 +28,7 @@ from pg_ros.convert import (
     skeleton_from_msg,
     vector3,
 )
-from pg_ros.node_params import declare_params
+from pg_ros.node_params import declare_mesh_roots, declare_params
 from pg_ros.stage_server import GoalContext, StageServer, run_node
 from pg_topopt.pipeline import design_gripper
 
@@ -39,6 +39,7 @@ class TopoptNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("pg_topopt", **kwargs)
         self.params = declare_params(self, ("scene", "topopt"))
+        self.mesh_roots = declare_mesh_roots(self)
         self.server = StageServer(self, OptimizeTopology, ACTION, self.execute)
         self.get_logger().info(
             f"serving /{self.get_name()}/optimize_topology (voxel {self.params.topopt.voxel * 1000:g} mm)"
@@ -52,7 +53,7 @@ class TopoptNode(Node):
                     ErrorCode.BAD_PARAMETER, f"voxel_size must be > 0 m (or 0 for the default), got {goal.voxel_size}"
                 )
             params.topopt.voxel = float(goal.voxel_size)
-        scene = scene_from_spec(goal.object, params)
+        scene = scene_from_spec(goal.object, params, self.mesh_roots)
         contacts, normals, forces = contacts_from_msgs(scene, goal.candidate.contacts)
         if not np.any(np.abs(forces) > 0):
             raise PgError(ErrorCode.BAD_PARAMETER, "the candidate carries no contact forces (take it from pg_grasp)")

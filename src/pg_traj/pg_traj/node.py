@@ -26,7 +26,7 @@ from pg_ros.convert import (
     scene_from_spec,
     skeleton_msg,
 )
-from pg_ros.node_params import declare_params
+from pg_ros.node_params import declare_mesh_roots, declare_params
 from pg_ros.stage_server import GoalContext, StageServer, run_node
 from pg_traj.convert import cost_terms_msg, design_markers
 from pg_traj.optimize import optimize_candidate
@@ -40,6 +40,7 @@ class TrajNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("pg_traj", **kwargs)
         self.params = declare_params(self, ("scene", "traj"))
+        self.mesh_roots = declare_mesh_roots(self)
         self.robot = default_robot()
         self.markers = self.create_publisher(MarkerArray, MARKERS, 10)
         self._worlds: dict[tuple, object] = {}
@@ -55,7 +56,7 @@ class TrajNode(Node):
 
     def execute(self, goal, ctx: GoalContext):
         params = parameters_from_msg(goal.parameters, self.params)
-        scene = scene_from_spec(goal.object, params)
+        scene = scene_from_spec(goal.object, params, self.mesh_roots)
         contacts, normals, _ = contacts_from_msgs(scene, goal.candidate.contacts)
         candidate = SimpleNamespace(contacts=contacts, normals=normals, rank=goal.candidate.rank)
 

@@ -19,12 +19,15 @@ from pg_core.params import Params
 from pg_core.robot import BASE_FRAME, FLANGE_FRAME, JOINT_NAMES, default_robot
 from pg_core.scene import Scene
 from pg_core.transforms import matrix_to_pose
+from pg_topopt import robot_description
 
 FILE_NOTES = {
     "object.stl": "the object in its own frame, metres",
     "gripper.stl": "the gripper body, tool0 frame, millimetres",
     "gripper_pads.stl": "contact pads for a high-friction material, tool0 frame, millimetres",
     "gripper.3mf": "body + pads as two objects, millimetres",
+    "gripper.urdf": "the gripper as a robot description: tool0 → gripper (mass, inertia) → gripper_tcp at the grasp",
+    "gripper.urdf.xacro": "xacro macro passive_gripper(prefix, parent) that mounts the gripper on a UR tool0",
     "trajectory.csv": "the timed pick (approach, insert, lift, retreat) at the control rate",
     "run.mcap": "the ROS 2 recording of the run (rosbag2-compatible MCAP)",
 }
@@ -133,6 +136,10 @@ def build_record(run: RunOutcome) -> tuple[dict[str, Any], dict[str, bytes | Pat
         for name, key in (("gripper.stl", "stl"), ("gripper_pads.stl", "pads"), ("gripper.3mf", "threemf")):
             if g.get(key) and Path(g[key]).is_file():
                 files[name] = Path(g[key])
+        described = _robot_description(run, has_pads="gripper_pads.stl" in files)
+        if described is not None:
+            record["gripper"].update(described[0])
+            files.update(described[1])
     if run.verification:
         record["verification"] = run.verification
     if run.trajectory_csv is not None and Path(run.trajectory_csv).is_file():
@@ -142,3 +149,42 @@ def build_record(run: RunOutcome) -> tuple[dict[str, Any], dict[str, bytes | Pat
     record["files"] = {name: FILE_NOTES.get(name, "") for name in files}
     record["files"]["report.html"] = "the human-readable report of this record"
     return record, files
+
+
+def _robot_description(run: RunOutcome, has_pads: bool) -> tuple[dict[str, Any], dict[str, bytes]] | None:
+    """gripper.urdf and gripper.urdf.xacro (the held object on the TCP: commented out, or the macro's
+    ``attach_object``) and the fields they add to ``record["gripper"]`` (tool0 frame, metres, kg).
+
+    None without a grasp, a scene or a written gripper.stl, or when that body encloses no volume (no mass
+    or inertia to state): the record then has no robot description rather than a wrong one."""
+    stl = (run.gripper or {}).get("stl")
+    if run.scene is None or run.candidate is None or not stl or not Path(stl).is_file():
+        return None
+    try:
+        body = robot_description.read_stl_mm(stl)
+        T_flange_tcp = robot_description.grasp_tcp(np.asarray(run.candidate["contacts"]), run.scene.T_base_flange)
+        obj = robot_description.held_object(
+            run.scene.mesh_object,
+            run.params.topopt.object_mass,
+            run.scene.T_base_object,
+            run.scene.T_base_flange,
+            T_flange_tcp,
+        )
+        pads = robot_description.MeshFile("gripper_pads.stl", robot_description.MILLIMETRE) if has_pads else None
+        desc = robot_description.describe_gripper(
+            body, T_flange_tcp, run.params.topopt.density, pads_file=pads, obj=obj
+        )
+    except (OSError, ValueError):
+        return None
+    fields = {
+        "urdf": "gripper.urdf",
+        "xacro": "gripper.urdf.xacro",
+        "tcp_in_tool0": matrix_to_pose(desc.T_flange_tcp),
+        "com_m": desc.inertial.com,
+        "inertia_kg_m2": desc.inertial.inertia,
+    }
+    files = {
+        "gripper.urdf": robot_description.gripper_urdf(desc).encode(),
+        "gripper.urdf.xacro": robot_description.gripper_xacro(desc).encode(),
+    }
+    return fields, files

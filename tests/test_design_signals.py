@@ -24,6 +24,21 @@ def domain():
     rosproc.isolate_domain()
 
 
+@pytest.fixture
+def designs():
+    """The designs a test starts; those still running at its end get SIGTERM (then SIGKILL)."""
+    started: list[Design] = []
+    yield started
+    for design in started:
+        if design.proc.poll() is None:
+            design.proc.send_signal(signal.SIGTERM)
+    for design in started:
+        try:
+            design.proc.wait(timeout=40)
+        except subprocess.TimeoutExpired:
+            design.proc.kill()
+
+
 class Design:
     """A ``./pg design`` process whose output goes to files the test reads while it runs."""
 
@@ -98,12 +113,14 @@ def wait_gone(pids: list[int], timeout: float) -> list[int]:
     return alive(pids)
 
 
-def test_sigterm_and_a_queued_neighbour(tmp_path):
+def test_sigterm_and_a_queued_neighbour(tmp_path, designs):
     first = Design(tmp_path / "first")
+    designs.append(first)
     first.wait_for("[trajectory]", timeout=240)
     nodes = first.nodes()
     assert len(nodes) >= 7, nodes
     second = Design(tmp_path / "second")
+    designs.append(second)
     second.wait_for("queued until it ends", timeout=60)
     assert "starting the node graph" not in second.stderr and not second.nodes()
     second.proc.send_signal(signal.SIGHUP)  # its terminal closed while it waited
@@ -121,8 +138,9 @@ def test_sigterm_and_a_queued_neighbour(tmp_path):
     assert seconds < 40
 
 
-def test_a_killed_cli_leaves_no_node_behind(tmp_path):
+def test_a_killed_cli_leaves_no_node_behind(tmp_path, designs):
     design = Design(tmp_path / "killed")
+    designs.append(design)
     design.wait_for("[candidates]", timeout=240)
     nodes = design.nodes()
     assert len(nodes) >= 7, nodes

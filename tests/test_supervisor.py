@@ -46,7 +46,7 @@ def test_start_restart_and_stop(tmp_path):
     codes = sup.stop()
     assert all(c is not None for c in codes.values())
     text = out.getvalue()
-    assert "[pg_grasp] started" in text and "restart 1/2" in text
+    assert "[pg_grasp] started" in text and "restart 1/2 in 0.5 s" in text
     assert "[pg_grasp]" in text.splitlines()[-1]
     assert (tmp_path / "pg_grasp.log").read_text().count("started") == 2
 

@@ -56,6 +56,10 @@ def main(argv: list[str] | None = None) -> int:
         from pg_bringup.design_cli import demo_main
 
         return demo_main(rest)
+    if name == "serve":
+        from pg_bringup.serve_cli import main as serve_main
+
+        return serve_main(rest)
     if name == "candidates":
         from pg_bringup.candidates_cli import main as candidates_main
 

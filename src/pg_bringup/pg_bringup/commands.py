@@ -8,6 +8,7 @@ COMMANDS: dict[str, str] = {
     "lint": "ruff check + ruff format --check",
     "demo": "design a gripper for the bundled object end to end, including the simulated pick",
     "design": "design a gripper and its insert trajectory for a mesh (see ./pg design --help)",
+    "serve": "run the whole node graph in the foreground until SIGINT/SIGTERM, for clients that call it",
     "candidates": "rank grasp-configuration candidates for a mesh via the pg_grasp service",
     "replay": "summarize a recorded run (FILE.mcap), republish it to the graph, or recover an unfinished one",
     "bench": "run the pipeline on the evaluation set (bench/objects) and write the results table",

@@ -13,7 +13,6 @@ started or reached, 124 past ``--timeout``, 128 + the signal when stopped by one
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
 import signal
@@ -28,6 +27,7 @@ from pg_bringup.graph_lock import PRIVATE, SERVED, GraphLock, domain_id
 from pg_bringup.object_args import add_object_args, cli_params, request_overrides, spec_from_args
 from pg_bringup.quick import QUICK_OVERRIDES
 from pg_bringup.ros_client import ClientError, RosClient, default_params_file
+from pg_bringup.signals import Interrupted, ignored_signals, stop_signals
 from pg_bringup.supervisor import Supervisor, SupervisorError
 from pg_core.errors import ErrorCode
 from pg_core.params import ParamError
@@ -119,45 +119,6 @@ class BusyError(Exception):
 
 class WaitedTooLongError(ClientError):
     """The graph of another design held this ROS domain past ``--timeout``."""
-
-
-class Interrupted(KeyboardInterrupt):
-    """SIGINT, SIGTERM or SIGHUP reached the CLI; handled like Ctrl-C, with the shell's exit code 128 + signal."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signum)
-        self.signum = signum
-        self.name = signal.Signals(signum).name
-        self.exit_code = 128 + signum
-
-
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-
-
-def _raise_interrupted(signum: int, frame) -> None:
-    raise Interrupted(signum)
-
-
-@contextlib.contextmanager
-def stop_signals():
-    """SIGINT, SIGTERM (systemd, CI runners, timeout(1)) and SIGHUP (a closed terminal) raise Interrupted in
-    the main thread, so that every one of them cancels the design and stops the graph."""
-    previous = {sig: signal.signal(sig, _raise_interrupted) for sig in STOP_SIGNALS}
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
-
-@contextlib.contextmanager
-def ignored_signals():
-    previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in STOP_SIGNALS}
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
 
 
 def claim_graph(

@@ -2,7 +2,8 @@
 
 Starts each :class:`~pg_bringup.graph.NodeSpec` as its own process with ``--ros-args --params-file``,
 prefixes its output lines with the node's label (and copies them to a log file), restarts a node that
-dies (up to ``max_restarts`` times) or fails the run with a message naming it, and shuts everything down
+dies (up to ``max_restarts`` times in a row, with a doubling delay; a node that ran for ``STABLE_AFTER``
+seconds first counts from zero again) or fails the run with a message naming it, and shuts everything down
 with SIGINT → SIGTERM → SIGKILL, then removes what Fast DDS left in /dev/shm. No rclpy here.
 """
 
@@ -36,6 +37,10 @@ def _die_with_supervisor(supervisor_pid: int) -> None:
         os._exit(1)
 
 
+STABLE_AFTER = 60.0  # s: a node that ran this long before it died gets its full count of restarts again
+RESTART_DELAY = 0.5  # s before the first restart in a row; doubled for each further one (back-off)
+
+
 class SupervisorError(RuntimeError):
     """A node could not be started or died for good."""
 
@@ -57,8 +62,9 @@ def executable_path(spec: NodeSpec) -> Path:
 class Managed:
     spec: NodeSpec
     proc: subprocess.Popen | None = None
-    restarts: int = 0
+    restarts: int = 0  # restarts in a row (reset once the node has run for STABLE_AFTER)
     started_at: float = 0.0
+    restart_at: float | None = None  # monotonic time of a pending restart
     threads: list[threading.Thread] = field(default_factory=list)
 
 
@@ -198,11 +204,22 @@ class Supervisor:
             for m in self.nodes:
                 if m.proc is None or m.proc.poll() is None or self._stopping.is_set():
                     continue
+                if m.restart_at is not None:
+                    if time.monotonic() >= m.restart_at:
+                        m.restart_at = None
+                        self._spawn(m)
+                    continue
                 code = m.proc.returncode
+                if time.monotonic() - m.started_at > STABLE_AFTER:
+                    m.restarts = 0  # it ran well for a while: this is a new fault, not the same one again
                 if m.spec.restart and m.restarts < self.max_restarts:
+                    delay = RESTART_DELAY * 2**m.restarts
                     m.restarts += 1
-                    self._say(m.spec.label, f"exited with code {code}; restart {m.restarts}/{self.max_restarts}")
-                    self._spawn(m)
+                    m.restart_at = time.monotonic() + delay
+                    self._say(
+                        m.spec.label,
+                        f"exited with code {code}; restart {m.restarts}/{self.max_restarts} in {delay:g} s",
+                    )
                     continue
                 self.failure = f"node '{m.spec.label}' exited with code {code}" + (
                     f" after {m.restarts} restarts" if m.restarts else ""

@@ -1,40 +1,66 @@
-"""The recorder node across processes: a streamed pick (driver + simulated UR5), markers and a design record
-recorded into one MCAP that mcap_ros2 and rosbags read back with identical contents, byte for byte what an
-independent subscriber received; a recorder killed with SIGKILL leaves only a ``.part`` that recover() turns
-into a readable file; a burst faster than the executor is recorded whole and in order."""
+"""The recorder node across processes: a streamed pick (driver + simulated UR5), markers, a design record and
+a design goal (a small ``/design_gripper`` server in this process) recorded into one MCAP in which every
+message of every channel, action feedback and status included, decodes with mcap_ros2 and with rosbags to
+the same values, those an independent subscriber received, byte for byte; a recorder killed with SIGKILL
+leaves only a ``.part`` that recover() turns into a readable file; a burst faster than the executor is
+recorded whole and in order."""
 
 from __future__ import annotations
 
 import json
 import os
 import re
+import shutil
 import signal
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
 import pytest
 import rosproc
 import yaml
+from action_msgs.msg import GoalStatus, GoalStatusArray
+from decoded import plain
 from mcap.reader import make_reader
 from mcap_ros2.reader import read_ros2_messages
 from msgfill import fill, to_data
+from rclpy.action import ActionServer
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from test_driver_nodes import KEYFRAMES
+from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from pg_bringup.mcap_io import recover
+from pg_bringup.mcap_io import GeneratedTypesDecoderFactory, recover
 from pg_bringup.recorder_node import type_hash_from_share
-from pg_msgs.action import ExecutePick
+from pg_msgs.action import DesignGripper, ExecutePick
 from pg_ros.action_client import LockedActionClient
 from pg_ros.convert import keyframes_msg
 
 pytestmark = pytest.mark.ros
 RATE_ARGS = ["-p", "driver.control_rate:=125.0"]
 STREAM = "/forward_position_controller/commands"
+TRAJECTORY = "/scaled_joint_trajectory_controller/joint_trajectory"
+PICK = "/driver/execute_pick/_action"
+DESIGN = "/design_gripper/_action"
+# What the design server publishes as feedback: (stage, progress, detail).
+DESIGN_FEEDBACK = [("candidates", 0.0, "3 candidates ✓"), ("trajectory", 0.5, "rank 2 of 3"), ("topology", 1.0, "")]
+SUBSCRIBED = {  # topic → message class, for the independent subscriber
+    STREAM: Float64MultiArray,
+    TRAJECTORY: JointTrajectory,
+    "/joint_states": JointState,
+    "/pg/design_record": String,
+    "/pg/markers": MarkerArray,
+    f"{PICK}/feedback": ExecutePick.Impl.FeedbackMessage,
+    f"{PICK}/status": GoalStatusArray,
+    f"{DESIGN}/feedback": DesignGripper.Impl.FeedbackMessage,
+    f"{DESIGN}/status": GoalStatusArray,
+}
 
 
 def recorder(tmp: Path, output: Path, *extra: str):
@@ -58,10 +84,19 @@ def wait_for_log(proc, needle: str, timeout: float = 30.0) -> None:
         time.sleep(0.05)
 
 
+def _design(goal_handle):
+    """A stand-in for the orchestrator's ``/design_gripper``: the feedback of DESIGN_FEEDBACK, then success."""
+    for stage, progress, detail in DESIGN_FEEDBACK:
+        goal_handle.publish_feedback(DesignGripper.Feedback(stage=stage, progress=progress, detail=detail))
+    goal_handle.succeed()
+    return DesignGripper.Result(success=True, record_path="/tmp/out/design.json", total_seconds=1.25)
+
+
 @pytest.fixture(scope="module")
 def recorded_run(tmp_path_factory):
-    """Record a streamed pick, 5 marker arrays and 3 design-record strings; return what a second subscriber
-    received (raw bytes per topic), the file, and the driver's result."""
+    """Record a streamed pick, a pick by one JointTrajectory, 5 marker arrays, 3 design-record strings and a
+    design goal; return what a second subscriber received (raw bytes per topic), the file, the driver's
+    results (streamed pick first) and the design goal's id."""
     rosproc.isolate_domain()
     tmp = tmp_path_factory.mktemp("recorder")
     out = tmp / "run.mcap"
@@ -83,37 +118,47 @@ def recorded_run(tmp_path_factory):
     procs = [sim, driver]
     try:
         with rosproc.client_node("recorder_test") as node:
-            seen: dict[str, list[bytes]] = {STREAM: [], "/pg/design_record": [], "/pg/markers": []}
-            for topic, cls in (
-                (STREAM, Float64MultiArray),
-                ("/pg/design_record", String),
-                ("/pg/markers", MarkerArray),
-            ):
-                node.create_subscription(cls, topic, lambda data, t=topic: seen[t].append(data), 1000, raw=True)
+            seen: dict[str, list[bytes]] = {topic: [] for topic in SUBSCRIBED}
             latched = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            for topic, cls in SUBSCRIBED.items():
+                qos = latched if topic.endswith("/status") else 1000  # action status is latched
+                node.create_subscription(cls, topic, lambda data, t=topic: seen[t].append(data), qos, raw=True)
             record_pub = node.create_publisher(String, "/pg/design_record", latched)
             marker_pub = node.create_publisher(MarkerArray, "/pg/markers", 10)
+            ActionServer(node, DesignGripper, "/design_gripper", _design)  # the node holds it as a waitable
+            design_client = LockedActionClient(node, DesignGripper, "/design_gripper")
             client = LockedActionClient(node, ExecutePick, "/driver/execute_pick")
             assert client.wait_for_server(timeout_sec=30), rosproc.log_text(driver)
+            assert design_client.wait_for_server(timeout_sec=30)
             rec = recorder(tmp, out)
             procs.append(rec)
-            action = "/driver/execute_pick/_action"
-            for topic in (STREAM, "/joint_states", "/pg/markers", "/pg/design_record", f"{action}/status"):
+            for topic in SUBSCRIBED:
                 wait_for_log(rec, f"recording {topic} ")
-            wait_for_log(rec, f"recording {action}/feedback ")
             time.sleep(0.3)  # the recorder's subscriptions match the publishers
             for k in range(3):
                 record_pub.publish(String(data=json.dumps({"step": k, "note": "design record ✓"})))
             for k in range(5):
                 marker_pub.publish(fill(MarkerArray(), 100 + k))
                 time.sleep(0.02)
-            goal = ExecutePick.Goal(keyframes=keyframes_msg(KEYFRAMES), mode="stream")
-            handle = client.send_goal_answered(goal)
-            result = rosproc.wait_future(handle.get_result_async(), 60, "result").result
+            design = design_client.send_goal_answered(DesignGripper.Goal(output_dir="/tmp/out", quick=True))
+            design_result = rosproc.wait_future(design.get_result_async(), 30, "design result").result
+            results = []
+            for mode in ("stream", "trajectory"):
+                handle = client.send_goal_answered(ExecutePick.Goal(keyframes=keyframes_msg(KEYFRAMES), mode=mode))
+                results.append(rosproc.wait_future(handle.get_result_async(), 60, f"{mode} result").result)
             time.sleep(0.5)
             rec.send_signal(signal.SIGINT)
             rec.wait(timeout=20)
-            yield {"file": out, "seen": seen, "result": result, "log": rosproc.log_text(rec), "rc": rec.returncode}
+            yield {
+                "file": out,
+                "seen": seen,
+                "result": results[0],
+                "trajectory_result": results[1],
+                "design_goal_id": design.goal_id.uuid.tolist(),
+                "design_result": design_result,
+                "log": rosproc.log_text(rec),
+                "rc": rec.returncode,
+            }
     finally:
         for proc in procs:
             rosproc.stop(proc)
@@ -124,6 +169,8 @@ def test_sigint_closes_the_file_under_its_final_name(recorded_run):
     assert recorded_run["rc"] == 0, recorded_run["log"]
     assert out.exists() and not out.with_name(out.name + ".part").exists()
     assert recorded_run["result"].success, recorded_run["result"].error.message
+    assert recorded_run["trajectory_result"].success, recorded_run["trajectory_result"].error.message
+    assert recorded_run["design_result"].success
 
 
 def test_file_layout_is_rosbag2s(recorded_run):
@@ -135,8 +182,8 @@ def test_file_layout_is_rosbag2s(recorded_run):
         schemas = {s.id: s for s in summary.schemas.values()}
         for topic in (STREAM, "/joint_states", "/pg/markers", "/pg/design_record"):
             assert topic in channels, sorted(channels)
-        assert "/driver/execute_pick/_action/feedback" in channels
-        assert "/driver/execute_pick/_action/status" in channels
+        for action in (PICK, DESIGN):
+            assert f"{action}/feedback" in channels and f"{action}/status" in channels, sorted(channels)
         for topic, channel in channels.items():
             schema = schemas[channel.schema_id]
             assert channel.message_encoding == "cdr" and schema.encoding == "ros2msg"
@@ -176,20 +223,120 @@ def test_recorded_bytes_are_what_a_subscriber_received(recorded_run):
     assert len(recorded["/joint_states"]) > 300
 
 
-def test_mcap_ros2_and_rosbags_read_identical_contents(recorded_run):
-    path = recorded_run["file"]
-    fb = "/driver/execute_pick/_action/feedback"
-    bags: dict[str, list] = {}
+def _read_with_rosbags(path: Path) -> dict[str, list]:
+    """rosbags' messages per topic, in log-time order."""
+    messages: dict[str, list] = {}
     with AnyReader([path]) as reader:
         for conn, _stamp, raw in reader.messages():
-            bags.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
-    # mcap_ros2 0.6 rejects the action feedback schema (its parser refuses the field type
-    # 'pg_msgs/action/ExecutePick_Feedback' that mcap_io writes): every other topic is compared with it.
-    ros2: dict[str, list] = {}
-    for m in read_ros2_messages(str(path), topics=[t for t in bags if t != fb]):
-        ros2.setdefault(m.channel.topic, []).append(m.ros_msg)
-    assert set(ros2) == set(bags) - {fb}
-    assert {k: len(v) for k, v in ros2.items()} == {k: len(v) for k, v in bags.items() if k != fb}
+            messages.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+    return messages
+
+
+def _read_with_mcap_ros2(path: Path) -> dict[str, list]:
+    """mcap_ros2's messages per topic, in log-time order: ``read_ros2_messages`` with the mcap_io factory that
+    also decodes the channels of ``_FeedbackMessage`` types (whose names mcap_ros2 0.6 refuses)."""
+    messages: dict[str, list] = {}
+    with path.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[GeneratedTypesDecoderFactory()])
+        for m in read_ros2_messages(reader):
+            messages.setdefault(m.channel.topic, []).append(m.ros_msg)
+    return messages
+
+
+def _read_with_plain_mcap_ros2(path: Path, topics: list[str]) -> dict[str, list]:
+    """mcap_ros2's messages of ``topics`` as a user reads them, ``read_ros2_messages(path)``."""
+    messages: dict[str, list] = {}
+    for m in read_ros2_messages(str(path), topics=topics):
+        messages.setdefault(m.channel.topic, []).append(m.ros_msg)
+    return messages
+
+
+def _channel_types(path: Path) -> dict[str, tuple[str, int]]:
+    """topic → (schema name, message count) from the file's summary."""
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    return {
+        c.topic: (summary.schemas[c.schema_id].name, summary.statistics.channel_message_counts.get(c.id, 0))
+        for c in summary.channels.values()
+    }
+
+
+def _in_order_within(recorded: list, received: list) -> bool:
+    """Every recorded message is one of the received ones, in the order received (a subsequence)."""
+    remaining = iter(received)
+    return all(any(message == other for other in remaining) for message in recorded)
+
+
+def test_every_message_of_every_channel_decodes_with_mcap_ros2_and_rosbags(recorded_run):
+    """Both libraries decode every message of every channel, to the same values; those values are what the
+    independent subscriber received (deserialized by rclpy), message for message; the design goal's feedback
+    and status carry what the server published."""
+    path = recorded_run["file"]
+    channels = _channel_types(path)
+    assert set(channels) == set(SUBSCRIBED), sorted(channels)
+    counts = {topic: count for topic, (_type, count) in channels.items()}
+    assert all(counts.values()), counts
+    bags = {topic: [plain(m) for m in messages] for topic, messages in _read_with_rosbags(path).items()}
+    ros2 = {topic: [plain(m) for m in messages] for topic, messages in _read_with_mcap_ros2(path).items()}
+    assert {topic: len(messages) for topic, messages in bags.items()} == counts
+    assert {topic: len(messages) for topic, messages in ros2.items()} == counts
+    for topic in channels:
+        assert ros2[topic] == bags[topic], topic
+    # The standard reader, no factory: every channel but those of the _FeedbackMessage types.
+    standard = [topic for topic, (type_name, _count) in channels.items() if not type_name.endswith("_FeedbackMessage")]
+    assert len(standard) == len(channels) - 2
+    plain_reader = {
+        topic: [plain(m) for m in messages] for topic, messages in _read_with_plain_mcap_ros2(path, standard).items()
+    }
+    assert plain_reader == {topic: bags[topic] for topic in standard}
+    seen = {topic: list(raw) for topic, raw in recorded_run["seen"].items()}
+    for topic, cls in SUBSCRIBED.items():
+        received = [plain(deserialize_message(raw, cls)) for raw in seen[topic]]
+        assert _in_order_within(bags[topic], received), (
+            f"{topic}: {len(bags[topic])} recorded, {len(received)} received"
+        )
+
+    feedback = bags[f"{DESIGN}/feedback"]
+    assert [(m["feedback"]["stage"], m["feedback"]["progress"], m["feedback"]["detail"]) for m in feedback] == (
+        DESIGN_FEEDBACK
+    )
+    goal_id = recorded_run["design_goal_id"]
+    assert all(m["goal_id"]["uuid"] == goal_id for m in feedback)
+    final = bags[f"{DESIGN}/status"][-1]["status_list"]
+    assert [(s["goal_info"]["goal_id"]["uuid"], s["status"]) for s in final] == [(goal_id, GoalStatus.STATUS_SUCCEEDED)]
+    phases = {m["feedback"]["phase"] for m in bags[f"{PICK}/feedback"]}
+    assert phases >= {"approach", "insert", "lift", "retreat"}
+
+
+def test_rosbag2_directory_reader_checks_every_type_hash(recorded_run, tmp_path):
+    """The recording as ``ros2 bag`` lays out a bag folder (the MCAP and its ``metadata.yaml``, from the
+    ``rosbag2`` metadata record): rosbags' reader then compares each topic's type hash, as the publisher
+    announced it, with the RIHS01 hash of the type it parsed from the schema, for every topic, and decodes
+    every message."""
+    path = recorded_run["file"]
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    shutil.copy(path, bag / path.name)
+    with path.open("rb") as f:
+        meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    info = yaml.safe_load(meta["rosbag2"]["serialized_metadata"])
+    (bag / "metadata.yaml").write_text(yaml.safe_dump({"rosbag2_bagfile_information": info}))
+    with AnyReader([bag]) as reader:
+        digests = {c.topic: c.digest for c in reader.connections}
+        assert set(digests) == set(SUBSCRIBED) and all(d.startswith("RIHS01_") for d in digests.values()), digests
+        decoded = Counter(
+            conn.topic for conn, _stamp, raw in reader.messages() if reader.deserialize(raw, conn.msgtype)
+        )
+    assert decoded == {topic: count for topic, (_type, count) in _channel_types(path).items()}
+
+
+def test_mcap_ros2_and_rosbags_read_identical_contents(recorded_run):
+    path = recorded_run["file"]
+    fb = f"{PICK}/feedback"
+    bags = _read_with_rosbags(path)
+    ros2 = _read_with_mcap_ros2(path)
+    assert set(ros2) == set(bags)
+    assert {k: len(v) for k, v in ros2.items()} == {k: len(v) for k, v in bags.items()}
     for a, b in zip(ros2["/joint_states"], bags["/joint_states"], strict=True):
         assert list(a.name) == list(b.name) and list(a.position) == b.position.tolist()
         assert list(a.velocity) == b.velocity.tolist()
@@ -204,9 +351,10 @@ def test_mcap_ros2_and_rosbags_read_identical_contents(recorded_run):
             assert (ma.ns, ma.id, ma.text, ma.type) == (mb.ns, mb.id, mb.text, mb.type)
             assert [p.x for p in ma.points] == [p.x for p in mb.points]
             assert ma.pose.position.x == mb.pose.position.x and ma.color.a == mb.color.a
+    assert [m.feedback.phase for m in ros2[fb]] == [m.feedback.phase for m in bags[fb]]
     assert {m.feedback.phase for m in bags[fb]} >= {"approach", "insert", "lift", "retreat"}
     assert all(0.0 <= m.feedback.progress <= 1.0 for m in bags[fb])
-    st = "/driver/execute_pick/_action/status"
+    st = f"{PICK}/status"
     assert [[s.status for s in m.status_list] for m in ros2[st]] == [
         [s.status for s in m.status_list] for m in bags[st]
     ]

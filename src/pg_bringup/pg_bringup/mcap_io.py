@@ -6,7 +6,10 @@ What a file holds, so that ``ros2 bag``, Foxglove, ``mcap_ros2`` and ``rosbags``
   ``ros2msg``: the type's definition followed by every dependency, each once, after a line of 80 ``=`` and
   ``MSG: pkg/msg/Type`` (depth first, dependencies of a type in sorted order, as rosbag2's
   ``LocalMessageDefinitionSource`` builds it), read from the installed interface files
-  (``<share>/<pkg>/msg/*.msg``, ``.srv``, ``.action``);
+  (``<share>/<pkg>/msg/*.msg``, ``.srv``, ``.action``); the types rosidl generates around an action or a
+  service (``Name_FeedbackMessage`` of the ``_action/feedback`` topics, ``Name_Event`` of service
+  introspection, the action's ``SendGoal``/``GetResult`` parts), which rosbag2 on jazzy leaves empty, are
+  written out in the same form, with fields as rosidl generates them;
 - one channel per topic, message encoding ``cdr``, metadata ``offered_qos_profiles`` (YAML, rosbag2's v9
   layout) and ``topic_type_hash`` (``RIHS01_…``, given by the caller);
 - messages as the raw CDR bytes of the subscription (``raw=True``), log time = reception time (ns);
@@ -16,6 +19,11 @@ What a file holds, so that ``ros2 bag``, Foxglove, ``mcap_ros2`` and ``rosbags``
 A recording is written to ``<name>.part`` and renamed to ``<name>`` when closed, so a run that is killed never
 leaves a half-written file under the final name; every finished chunk reaches the operating system at once,
 and :func:`recover` turns the ``.part`` file back into a complete MCAP with the messages of its finished chunks.
+rosbags parses every schema into the type rosidl generated (the RIHS01 hash of what it parsed is rosidl's).
+mcap_ros2 0.6 parses every section of the schemas of messages, action feedback and service events, but
+refuses the generated names as message names: ``Name_FeedbackMessage``, ``Name_Event`` as the schema name
+(which ``ros2 bag`` takes as the topic type, so it must stay), ``Name_SendGoal_Request`` and the like
+anywhere. :class:`GeneratedTypesDecoderFactory` decodes the first two kinds with mcap_ros2 all the same.
 This module does not use rclpy.
 """
 
@@ -42,6 +50,8 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader
 from mcap.writer import CompressionType
 from mcap.writer import Writer as _McapWriter
+from mcap_ros2._dynamic import generate_dynamic
+from mcap_ros2._vendor.rosidl_adapter.parser import InvalidSpecification
 from mcap_ros2.decoder import DecoderFactory
 
 from pg_core.robot import JOINT_NAMES
@@ -64,6 +74,23 @@ STREAM_TOPIC = "/forward_position_controller/commands"
 TRAJECTORY_TOPIC = "/scaled_joint_trajectory_controller/joint_trajectory"
 _ACTION_SECTIONS = {"Goal": 0, "Result": 1, "Feedback": 2}
 _SERVICE_SECTIONS = {"Request": 0, "Response": 1}
+# The types rosidl generates around an interface's own sections, which no interface file spells out (their
+# fields as the type description in ``share/<pkg>/<ns>/<Name>.json`` lists them). ``{base}`` is the action or
+# service name; a sibling type is named unqualified, which both mcap_ros2 (same package) and rosbags (same
+# namespace as the type that names it) resolve to ``pkg/<ns>/<base>_<Part>``.
+_SERVICE_EVENT = "service_msgs/ServiceEventInfo info\n{base}_Request[<=1] request\n{base}_Response[<=1] response\n"
+_GENERATED = {
+    "srv": {"Event": _SERVICE_EVENT},
+    "action": {
+        "FeedbackMessage": "unique_identifier_msgs/UUID goal_id\n{base}_Feedback feedback\n",
+        "SendGoal_Request": "unique_identifier_msgs/UUID goal_id\n{base}_Goal goal\n",
+        "SendGoal_Response": "bool accepted\nbuiltin_interfaces/Time stamp\n",
+        "SendGoal_Event": _SERVICE_EVENT.replace("{base}", "{base}_SendGoal"),
+        "GetResult_Request": "unique_identifier_msgs/UUID goal_id\n",
+        "GetResult_Response": "int8 status\n{base}_Result result\n",
+        "GetResult_Event": _SERVICE_EVENT.replace("{base}", "{base}_GetResult"),
+    },
+}
 
 
 class DefinitionNotFoundError(LookupError):
@@ -138,13 +165,26 @@ def _qualify(text: str, pkg: str) -> str:
     return "".join(out)
 
 
-def _normalise(type_token: str, pkg: str) -> str:
-    """Full name ``pkg/ns/Type`` of a field type seen in a definition of package ``pkg`` (an unqualified
-    name is a message of the same package)."""
+def _normalise(type_token: str, pkg: str, namespace: str) -> str:
+    """Full name ``pkg/ns/Type`` of a field type seen in a definition of ``pkg/namespace/...``. An unqualified
+    name is a sibling in the same namespace: in a .msg file that is a message of the package; in the text of
+    an action or service part, :func:`_qualify` has qualified every name the interface file wrote, so what is
+    left unqualified is a generated sibling (``<Name>_Feedback`` in ``<Name>_FeedbackMessage``)."""
     if "/" not in type_token:
-        return f"{pkg}/msg/{type_token}"
+        return f"{pkg}/{namespace}/{type_token}"
     p, ns, name = split_type(type_token)
     return f"{p}/{ns}/{name}"
+
+
+def _split_part(type_name: str, parts: Iterable[str]) -> tuple[str, str]:
+    """``Name_Part`` → (Name, Part) for the longest of ``parts`` the name ends with; raises
+    :class:`DefinitionNotFoundError` when it ends with none."""
+    name = split_type(type_name)[2]
+    for part in sorted(parts, key=len, reverse=True):
+        base = name[: -len(part) - 1]
+        if name.endswith(f"_{part}") and base:
+            return base, part
+    raise DefinitionNotFoundError(f"{type_name}: not one of the types of an interface ({', '.join(parts)})")
 
 
 @lru_cache(maxsize=512)
@@ -153,32 +193,33 @@ def _spec(type_name: str, share_dirs: tuple[Path, ...]) -> tuple[str, tuple[str,
     pkg, namespace, name = split_type(type_name)
     if namespace == "msg":
         text = _find(share_dirs, pkg, "msg", f"{name}.msg").read_text()
-    elif namespace == "action" and name.endswith("_FeedbackMessage"):
-        # What rosidl generates for the feedback topic: the goal id and the feedback section.
-        base = name[: -len("_FeedbackMessage")]
-        _find(share_dirs, pkg, "action", f"{base}.action")  # fail early when the action does not exist
-        text = f"unique_identifier_msgs/UUID goal_id\n{pkg}/action/{base}_Feedback feedback\n"
     elif namespace in ("action", "srv"):
-        table = _ACTION_SECTIONS if namespace == "action" else _SERVICE_SECTIONS
-        base, _, part = name.rpartition("_")
-        if part not in table or not base:
-            raise DefinitionNotFoundError(f"{type_name}: not a {namespace} part ({', '.join(table)})")
-        source = _find(share_dirs, pkg, namespace, f"{base}.{namespace}").read_text()
-        text = _qualify(_sections(source)[table[part]], pkg)
+        sections = _ACTION_SECTIONS if namespace == "action" else _SERVICE_SECTIONS
+        generated = _GENERATED[namespace]
+        base, part = _split_part(type_name, [*sections, *generated])
+        source = _find(share_dirs, pkg, namespace, f"{base}.{namespace}").read_text()  # fails when it does not exist
+        if part in generated:
+            text = generated[part].format(base=base)
+        else:
+            text = _qualify(_sections(source)[sections[part]], pkg)
     else:
         raise DefinitionNotFoundError(f"{type_name}: unknown interface namespace '{namespace}'")
     deps = set()
     for line in text.splitlines():
         token = _field_type(line)
         if token is not None and token not in PRIMITIVES:
-            deps.add(_normalise(token, pkg))
+            deps.add(_normalise(token, pkg, namespace))
     return text, tuple(sorted(deps))
 
 
 def message_definition(type_name: str, share_dirs: Iterable[str | Path] | None = None) -> str:
-    """The complete ``ros2msg`` definition of ``type_name`` (``pkg/msg/Type``, ``pkg/srv/Name_Request``,
-    ``pkg/action/Name_Goal|_Result|_Feedback|_FeedbackMessage``) from the interface files found under
-    ``share_dirs`` (default :func:`default_share_dirs`). Raises :class:`DefinitionNotFoundError`."""
+    """The complete ``ros2msg`` definition of ``type_name`` (``pkg/msg/Type``, ``pkg/srv/Name_Request|_Response|
+    _Event``, ``pkg/action/Name_Goal|_Result|_Feedback|_FeedbackMessage``, ``pkg/action/Name_SendGoal_Request|
+    _Response|_Event``, ``pkg/action/Name_GetResult_Request|_Response|_Event``) from the interface files found
+    under ``share_dirs`` (default :func:`default_share_dirs`). Every section is in the .msg grammar, each
+    nested type named ``pkg/Type`` or, for a sibling part of the same interface, ``Type``: the forms that
+    mcap_ros2 and rosbags both resolve (the module docstring says which names mcap_ros2 still refuses).
+    Raises :class:`DefinitionNotFoundError`."""
     dirs = tuple(Path(d) for d in (share_dirs if share_dirs is not None else default_share_dirs()))
     pkg, namespace, name = split_type(type_name)
     root = f"{pkg}/{namespace}/{name}"
@@ -565,6 +606,32 @@ def recover(part_path: str | Path, out_path: str | Path | None = None) -> Recove
 
 
 # --- reading -------------------------------------------------------------------------------------------------
+
+
+class GeneratedTypesDecoderFactory(DecoderFactory):
+    """mcap_ros2's CDR decoder, also for the channels of types that rosidl generates with a name its ``.msg``
+    parser refuses as a message name: ``pkg/action/Name_FeedbackMessage`` (the ``_action/feedback`` topics)
+    and ``pkg/srv/Name_Event`` (service introspection). mcap_ros2 0.6 validates the schema name itself, so no
+    schema text can make ``read_ros2_messages(path)`` decode those channels while the schema keeps the type's
+    name (which ``ros2 bag`` takes as the topic type). This factory parses the same schema text under the name
+    without its underscores and decodes with it; every other schema goes to mcap_ros2 unchanged. Use it as
+    ``read_ros2_messages(make_reader(f, decoder_factories=[GeneratedTypesDecoderFactory()]))``."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._generated: dict[int, Any] = {}
+
+    def decoder_for(self, message_encoding: str, schema: Schema | None):
+        try:
+            return super().decoder_for(message_encoding, schema)
+        except InvalidSpecification:
+            if schema is None or "_" not in schema.name.rpartition("/")[2]:
+                raise
+            if schema.id not in self._generated:
+                package, _, name = schema.name.rpartition("/")
+                alias = f"{package}/{name.replace('_', '')}"
+                self._generated[schema.id] = generate_dynamic(alias, schema.data.decode())[alias]
+            return self._generated[schema.id]
 
 
 def iter_messages(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[tuple[str, str, int, bytes]]:

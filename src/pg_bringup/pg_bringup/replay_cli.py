@@ -9,6 +9,12 @@
   viewer. Each topic is published with the QoS its publishers offered in the recording (reliability and
   durability); the replay first waits up to ``--wait`` seconds for every topic to have a subscriber.
 - ``--recover PART OUT`` turns the ``.part`` file of a killed recorder into a complete MCAP ``OUT``.
+- ``--layout [PATH]`` writes a Foxglove layout for the recording (default ``<name>.foxglove-layout.json``
+  next to it): the 3D panel with ``/pg/markers`` and the UR5 in ``base_link``, plots of the joint positions,
+  the streamed commands and the pick's progress, and the design record; only the panels and series whose
+  topics the recording holds. It is ``config/foxglove-layout.json`` of this package, with the robot's URDF
+  filled in: the UR5 of example-robot-data, its meshes as ``file://`` URLs, written to
+  ``<cache>/viewer/ur5.urdf`` (``pg_core.cache.cache_dir``) so that the Foxglove desktop app loads it.
 
 Bad input (a missing file, a file that is not an MCAP, a ``.part`` or truncated recording, an unknown
 topic) ends with exit code 2 and one line on stderr; a graph problem with exit code 4.
@@ -17,20 +23,28 @@ topic) ends with exit code 2 and one line on stderr; a graph problem with exit c
 from __future__ import annotations
 
 import argparse
+import copy
+import json
 import struct
 import sys
 import time
 import zlib
 from pathlib import Path
+from typing import Any
 
 import yaml
 
 from pg_bringup.mcap_io import PART_SUFFIX, iter_messages, recover, summarize
+from pg_core.cache import cache_dir
+from pg_core.record import LAYOUT_SUFFIX
+from pg_core.robot import description_dir, urdf_path
 
 MAGIC = b"\x89MCAP0\r\n"
 # s: after a publisher sees its subscribers, their side of the match can lag; a message sent before it
 # completes is lost (volatile durability), and a stream missing its first commands looks like a jump.
 DISCOVERY_SETTLE = 1.0
+LAYOUT_TEMPLATE = "foxglove-layout.json"
+URDF_PACKAGE = "package://example-robot-data/"  # how the UR5's URDF names its meshes
 
 
 class InputError(ValueError):
@@ -47,6 +61,13 @@ def parse(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--topics", nargs="+", metavar="TOPIC", help="republish only these topics")
     p.add_argument("--wait", type=float, default=2.0, help="seconds to wait for subscribers before publishing")
     p.add_argument("--recover", nargs=2, metavar=("PART", "OUT"), help="rewrite an unfinished recording as OUT")
+    p.add_argument(
+        "--layout",
+        nargs="?",
+        const="",
+        metavar="PATH",
+        help=f"write a Foxglove layout for the recording (default: <name>{LAYOUT_SUFFIX} next to it)",
+    )
     args = p.parse_args(argv)
     if args.recover is None and args.file is None:
         p.error("give a FILE.mcap, or --recover PART OUT")
@@ -158,6 +179,88 @@ def republish(path: Path, types: dict[str, str], topics: list[str] | None, rate:
     return 0
 
 
+def config_dir() -> Path:
+    """This package's ``config`` folder: the source tree's when running from it (what a symlink install
+    runs, and current without a rebuild), else the installed share folder."""
+    source = Path(__file__).resolve().parents[1] / "config"
+    if (source / LAYOUT_TEMPLATE).is_file():
+        return source
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory("pg_bringup")) / "config"
+
+
+def viewer_urdf(folder: Path) -> Path:
+    """Write the UR5's URDF into ``folder`` with its meshes named by absolute ``file://`` URLs (the
+    ``package://example-robot-data`` of the original resolves only where ROS knows that package); return
+    its path. Raises FileNotFoundError without example-robot-data."""
+    share = description_dir().parents[1]  # .../share/example-robot-data, what the package:// URLs start from
+    text = urdf_path().read_text().replace(URDF_PACKAGE, share.as_uri() + "/")
+    folder.mkdir(parents=True, exist_ok=True)
+    out = folder / "ur5.urdf"
+    out.write_text(text)
+    return out
+
+
+def _path_topic(message_path: str) -> str:
+    """The topic of a Foxglove message path (``/joint_states.position[0]`` → ``/joint_states``)."""
+    return message_path.split(".", 1)[0]
+
+
+def _prune(tree: Any, panels: set[str]) -> Any:
+    """The mosaic ``tree`` of a layout without the panels not in ``panels`` (None when none is left)."""
+    if isinstance(tree, str):
+        return tree if tree in panels else None
+    first, second = _prune(tree["first"], panels), _prune(tree["second"], panels)
+    if first is None or second is None:
+        return first if second is None else second
+    return {**tree, "first": first, "second": second}
+
+
+def foxglove_layout(template: dict[str, Any], topics: set[str], urdf: Path | None) -> dict[str, Any]:
+    """``template`` kept to what a recording with ``topics`` can show: plot series and raw-message panels of
+    those topics only (a panel left with none is dropped), the 3D panel's topics likewise; the URDF layer
+    reads ``urdf`` (dropped when None)."""
+    layout = copy.deepcopy(template)
+    panels: dict[str, Any] = {}
+    for panel_id, config in layout["configById"].items():
+        kind = panel_id.split("!", 1)[0]
+        if kind == "Plot":
+            config["paths"] = [p for p in config["paths"] if _path_topic(p["value"]) in topics]
+            if not config["paths"]:
+                continue
+        elif kind == "RawMessages" and _path_topic(config["topicPath"]) not in topics:
+            continue
+        elif kind == "3D":
+            config["topics"] = {t: v for t, v in config["topics"].items() if t in topics}
+            robot = config["layers"].get("robot")
+            if robot is not None and urdf is None:
+                del config["layers"]["robot"]
+            elif robot is not None:
+                robot["filePath"] = str(urdf)
+        panels[panel_id] = config
+    layout["configById"] = panels
+    layout["layout"] = _prune(layout["layout"], set(panels))
+    return layout
+
+
+def write_layout(path: Path, topics: set[str], destination: Path | None) -> Path:
+    """Write the Foxglove layout of the recording ``path`` to ``destination`` (default next to it); return
+    where it went."""
+    out = destination or path.with_name(path.stem + LAYOUT_SUFFIX)
+    template = json.loads((config_dir() / LAYOUT_TEMPLATE).read_text())
+    try:
+        urdf = viewer_urdf(cache_dir() / "viewer")
+    except FileNotFoundError as exc:
+        print(f"pg replay: the layout shows no robot: {exc}", file=sys.stderr)
+        urdf = None
+    try:
+        out.write_text(json.dumps(foxglove_layout(template, topics, urdf), indent=2, ensure_ascii=False) + "\n")
+    except OSError as exc:
+        raise InputError(f"cannot write the layout {out}: {exc}") from exc
+    return out
+
+
 def recover_file(part: Path, out: Path) -> None:
     if not part.is_file():
         raise InputError(f"{part}: no such file")
@@ -184,6 +287,9 @@ def main(argv: list[str]) -> int:
         path = Path(args.file)
         check_recording(path)
         types = print_summary(path)
+        if args.layout is not None:
+            layout = write_layout(path, set(types), Path(args.layout) if args.layout else None)
+            print(f"wrote the Foxglove layout {layout} (Foxglove: Layouts > Import from file, then open {path})")
         if args.publish:
             return republish(path, types, args.topics, args.rate, args.wait)
     except InputError as exc:

@@ -15,9 +15,9 @@ import pytest
 import yaml
 from mcap.exceptions import EndOfFile
 from mcap.reader import make_reader
-from mcap.records import Chunk
+from mcap.records import Chunk, Schema
 from mcap.stream_reader import StreamReader
-from mcap_ros2._dynamic import serialize_dynamic
+from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -25,6 +25,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from pg_bringup.mcap_io import (
     DELIMITER,
     BagWriter,
+    GeneratedTypesDecoderFactory,
     QosProfile,
     default_share_dirs,
     iter_messages,
@@ -33,7 +34,11 @@ from pg_bringup.mcap_io import (
     recover,
     summarize,
 )
+from pg_bringup.recorder_node import DEFAULT_TOPICS, parse_topics, type_hash_from_share
 from pg_core.robot import JOINT_NAMES
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "tests"))
+from decoded import plain, sample
 
 SRC = Path(__file__).resolve().parents[2]  # src/: holds pg_msgs/action/*.action like a share folder
 SHARE = [SRC, *default_share_dirs()]
@@ -113,7 +118,7 @@ def test_definitions_carry_every_dependency_once():
 
 def test_action_feedback_and_status_definitions():
     fb = message_definition("pg_msgs/action/OptimizeTrajectory_FeedbackMessage", SHARE)
-    assert fb.startswith("unique_identifier_msgs/UUID goal_id\npg_msgs/action/OptimizeTrajectory_Feedback feedback\n")
+    assert fb.startswith("unique_identifier_msgs/UUID goal_id\nOptimizeTrajectory_Feedback feedback\n")
     assert "MSG: pg_msgs/msg/CostTerms\n" in fb  # an unqualified type of the .action, resolved to the package
     types = get_types_from_msg(fb, "pg_msgs/action/OptimizeTrajectory_FeedbackMessage")
     assert set(types) >= {
@@ -125,6 +130,85 @@ def test_action_feedback_and_status_definitions():
     assert "MSG: action_msgs/msg/GoalInfo\n" in status and "MSG: unique_identifier_msgs/msg/UUID\n" in status
     goal = message_definition("pg_msgs/action/ExecutePick_Goal", SHARE)
     assert goal.startswith("# Drive the arm") and "MSG: trajectory_msgs/msg/JointTrajectory\n" in goal
+
+
+def recorded_types() -> list[str]:
+    """Every type a design run's recording holds: the recorder's default topics, and the feedback and status
+    topics of every action of the graph (the recorder's ``actions`` default to all, and the graph serves
+    every action of pg_msgs)."""
+    actions = sorted(path.stem for path in (SRC / "pg_msgs" / "action").glob("*.action"))
+    assert {"DesignGripper", "ExecutePick", "OptimizeTrajectory", "OptimizeTopology"} <= set(actions)
+    feedback = [f"pg_msgs/action/{action}_FeedbackMessage" for action in actions]
+    return sorted({*parse_topics(list(DEFAULT_TOPICS)).values(), "action_msgs/msg/GoalStatusArray", *feedback})
+
+
+def generated_types() -> list[str]:
+    """The types rosidl generates around pg_msgs' actions and service, which no interface file spells out."""
+    parts = ["FeedbackMessage", "SendGoal_Request", "SendGoal_Response", "GetResult_Request", "GetResult_Response"]
+    actions = sorted(path.stem for path in (SRC / "pg_msgs" / "action").glob("*.action"))
+    return [f"pg_msgs/action/{action}_{part}" for action in actions for part in parts]
+
+
+def _name_mcap_ros2_accepts(type_name: str) -> str:
+    """``pkg/ns/Name_Part`` → ``pkg/ns/NamePart``: mcap_ros2's encoder refuses the generated names as it does
+    for decoding (the text of the first section is parsed under the name given)."""
+    package, _, name = type_name.rpartition("/")
+    return f"{package}/{name.replace('_', '')}"
+
+
+def _decode_with_mcap_ros2(type_name: str, text: str):
+    """mcap_ros2's decoder of ``type_name`` (under the name the factory gives the types whose names its parser
+    refuses)."""
+    schema = Schema(id=1, name=type_name, encoding="ros2msg", data=text.encode())
+    return GeneratedTypesDecoderFactory().decoder_for("cdr", schema)
+
+
+@pytest.mark.parametrize("type_name", recorded_types() + generated_types())
+def test_every_recorded_type_parses_with_both_libraries(type_name):
+    """rosbags parses the definition into exactly the type rosidl generated (the RIHS01 hash of what it parsed
+    is the one in ``share/<pkg>/<ns>/<Name>.json``, which covers every field's name, type and bound, nested
+    types included); mcap_ros2 parses every section of it; a message encoded from sample values decodes to
+    those values with both."""
+    text = message_definition(type_name, SHARE)
+    types = get_types_from_msg(text, type_name)
+    store = get_typestore(Stores.EMPTY)
+    store.register(types)
+    assert store.hash_rihs01(type_name) == type_hash_from_share(type_name)
+    values = sample(types, type_name)
+    alias = _name_mcap_ros2_accepts(type_name)
+    data = serialize_dynamic(alias, text)[alias](values)
+    assert plain(store.deserialize_cdr(data, type_name)) == values
+    assert plain(_decode_with_mcap_ros2(type_name, text)(data)) == values
+
+
+def test_mcap_ros2_refuses_the_names_of_generated_types():
+    """Why :class:`GeneratedTypesDecoderFactory` exists: mcap_ros2 0.6's parser validates the schema name as a
+    ``.msg`` message name, and ``Name_FeedbackMessage`` is none, whatever the schema text. Every section of
+    the text is valid (under another name it parses). When this fails, mcap_ros2 accepts the generated names
+    and the factory can go."""
+    type_name = "pg_msgs/action/DesignGripper_FeedbackMessage"
+    text = message_definition(type_name, SHARE)
+    with pytest.raises(Exception, match="DesignGripper_FeedbackMessage' is an invalid message name"):
+        generate_dynamic(type_name, text)
+    assert "pg_msgs/DesignGripperFeedbackMessage" in generate_dynamic("pg_msgs/DesignGripperFeedbackMessage", text)
+
+
+def test_service_event_definition_parses_with_both_libraries():
+    """Service introspection's ``Name_Event`` (not recorded by default): the request and response as bounded
+    sequences of at most one. rosbags files a ``srv`` type under ``pkg/srv/msg/...`` (so its readers cannot
+    look the topic type up), and computes another hash for ``char[16]`` than rosidl: only the parse and the
+    decoded values are checked here."""
+    type_name = "std_srvs/srv/Trigger_Event"
+    text = message_definition(type_name)
+    assert text.startswith("service_msgs/ServiceEventInfo info\nTrigger_Request[<=1] request\n")
+    types = get_types_from_msg(text, type_name)
+    assert set(types) >= {"std_srvs/srv/msg/Trigger_Request", "service_msgs/msg/ServiceEventInfo"}
+    fields = dict(types["std_srvs/srv/msg/Trigger_Event"][1])
+    assert fields["request"][1][1] == 1  # bounded: at most one
+    values = sample(types, "std_srvs/srv/msg/Trigger_Event")
+    alias = _name_mcap_ros2_accepts(type_name)
+    data = serialize_dynamic(alias, text)[alias](values)
+    assert plain(_decode_with_mcap_ros2(type_name, text)(data)) == values
 
 
 @pytest.mark.parametrize("compression", ["zstd", "lz4"])

@@ -28,6 +28,7 @@ from pg_core.errors import ErrorCode, PgError
 SCHEMA_PATH = Path(__file__).with_name("schema") / "design.schema.json"
 SCHEMA_VERSION = 1
 REPORT_NAME = "report.html"  # rendered into a record folder after design.json (pg_bringup.report)
+LAYOUT_SUFFIX = ".foxglove-layout.json"  # ./pg replay --layout writes <recording>.foxglove-layout.json beside it
 
 
 class RecordError(ValueError):
@@ -74,7 +75,8 @@ def foreign_entries(folder: str | Path) -> list[str]:
 
     A missing or empty folder has none. A folder is ours when its ``design.json`` is a record of this
     writer (a JSON object with ``schema_version`` and ``files``); then the names its ``files`` lists, the
-    report and the report's unfinished temporary files are ours, anything else is not. A folder without
+    report, the report's unfinished temporary files and the Foxglove layout of its recording are ours,
+    anything else is not. A folder without
     such a design.json holds only foreign entries, and so does a path that is a file.
     """
     folder = Path(folder)
@@ -97,7 +99,9 @@ def _names_of_record(design_json: Path) -> set[str]:
         return set()
     if not isinstance(record, dict) or "schema_version" not in record or not isinstance(record.get("files"), dict):
         return set()
-    return set(record["files"]) | {"design.json", REPORT_NAME}
+    listed = set(record["files"])
+    layouts = {name.removesuffix(".mcap") + LAYOUT_SUFFIX for name in listed if name.endswith(".mcap")}
+    return listed | layouts | {"design.json", REPORT_NAME}
 
 
 def _is_report_partial(name: str) -> bool:

@@ -147,3 +147,12 @@ def test_foreign_entries_names_what_is_not_ours(tmp_path):
     assert foreign_entries(tmp_path / "rec") == ["b.txt"]
     (tmp_path / "rec" / "design.json").write_text("[1, 2]")
     assert foreign_entries(tmp_path / "rec") == [".report.html.123.partial", "a.txt", "b.txt", "design.json"]
+
+
+def test_the_layout_of_the_records_recording_is_ours(tmp_path):
+    out = tmp_path / "part"
+    write_record(out, minimal(), {"run.mcap": b"\x89MCAP0\r\n"})
+    (out / "run.foxglove-layout.json").write_text("{}")
+    assert foreign_entries(out) == []
+    write_record(out, minimal(), {"run.mcap": b"\x89MCAP0\r\n"})  # replaced, the layout moves with it
+    assert (tmp_path / "part.previous" / "run.foxglove-layout.json").is_file()

@@ -8,10 +8,16 @@ from __future__ import annotations
 
 import array
 import dataclasses
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+from mcap.reader import make_reader
+from mcap_ros2.reader import read_ros2_messages
+from rosbags.highlevel import AnyReader
 from rosbags.typesys.base import Nodetype
+
+from pg_bringup.mcap_io import GeneratedTypesDecoderFactory
 
 _INTEGER_RANGES = {
     "int8": (-128, 127),
@@ -89,3 +95,33 @@ def sample(types: dict, type_name: str, seed: int = 1) -> dict:
         return {field_name: value(desc, depth) for field_name, desc in fields}
 
     return message(type_name, 0)
+
+
+def read_with_rosbags(path: Path) -> dict[str, list]:
+    """rosbags' messages per topic, in log-time order."""
+    messages: dict[str, list] = {}
+    with AnyReader([path]) as reader:
+        for conn, _stamp, raw in reader.messages():
+            messages.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+    return messages
+
+
+def read_with_mcap_ros2(path: Path) -> dict[str, list]:
+    """mcap_ros2's messages per topic, in log-time order: ``read_ros2_messages`` with the mcap_io factory that
+    also decodes the channels of ``_FeedbackMessage`` types (whose names mcap_ros2 0.6 refuses)."""
+    messages: dict[str, list] = {}
+    with path.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[GeneratedTypesDecoderFactory()])
+        for m in read_ros2_messages(reader):
+            messages.setdefault(m.channel.topic, []).append(m.ros_msg)
+    return messages
+
+
+def channel_types(path: Path) -> dict[str, tuple[str, int]]:
+    """topic → (schema name, message count) from the file's summary."""
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    return {
+        c.topic: (summary.schemas[c.schema_id].name, summary.statistics.channel_message_counts.get(c.id, 0))
+        for c in summary.channels.values()
+    }

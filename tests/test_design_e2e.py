@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 import rosproc
 import trimesh
+from decoded import channel_types, read_with_mcap_ros2, read_with_rosbags
 
 from pg_core.record import read_record
 
@@ -62,6 +63,12 @@ def test_design_and_execute_the_pallet_given_in_millimetres(tmp_path):
     replay = pg("replay", str(out / "run.mcap"), timeout=120)
     assert replay.returncode == 0, replay.stderr
     assert "/joint_states" in replay.stdout and "/pg/design_record" in replay.stdout
+    # Every message of every channel of the real run decodes with both standard readers.
+    counts = {topic: count for topic, (_, count) in channel_types(out / "run.mcap").items()}
+    assert "/design_gripper/_action/feedback" in counts and "/driver/execute_pick/_action/feedback" in counts
+    for read in (read_with_rosbags, read_with_mcap_ros2):
+        decoded = read(out / "run.mcap")
+        assert {topic: len(messages) for topic, messages in decoded.items()} == {t: c for t, c in counts.items() if c}
 
 
 def test_an_upright_cylinder_cannot_be_gripped(tmp_path):

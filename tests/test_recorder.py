@@ -21,7 +21,7 @@ import pytest
 import rosproc
 import yaml
 from action_msgs.msg import GoalStatus, GoalStatusArray
-from decoded import plain
+from decoded import channel_types, plain, read_with_mcap_ros2, read_with_rosbags
 from mcap.reader import make_reader
 from mcap_ros2.reader import read_ros2_messages
 from msgfill import fill, to_data
@@ -36,7 +36,7 @@ from test_driver_nodes import KEYFRAMES
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from pg_bringup.mcap_io import GeneratedTypesDecoderFactory, recover
+from pg_bringup.mcap_io import recover
 from pg_bringup.recorder_node import type_hash_from_share
 from pg_msgs.action import DesignGripper, ExecutePick
 from pg_ros.action_client import LockedActionClient
@@ -223,42 +223,12 @@ def test_recorded_bytes_are_what_a_subscriber_received(recorded_run):
     assert len(recorded["/joint_states"]) > 300
 
 
-def _read_with_rosbags(path: Path) -> dict[str, list]:
-    """rosbags' messages per topic, in log-time order."""
-    messages: dict[str, list] = {}
-    with AnyReader([path]) as reader:
-        for conn, _stamp, raw in reader.messages():
-            messages.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
-    return messages
-
-
-def _read_with_mcap_ros2(path: Path) -> dict[str, list]:
-    """mcap_ros2's messages per topic, in log-time order: ``read_ros2_messages`` with the mcap_io factory that
-    also decodes the channels of ``_FeedbackMessage`` types (whose names mcap_ros2 0.6 refuses)."""
-    messages: dict[str, list] = {}
-    with path.open("rb") as f:
-        reader = make_reader(f, decoder_factories=[GeneratedTypesDecoderFactory()])
-        for m in read_ros2_messages(reader):
-            messages.setdefault(m.channel.topic, []).append(m.ros_msg)
-    return messages
-
-
 def _read_with_plain_mcap_ros2(path: Path, topics: list[str]) -> dict[str, list]:
     """mcap_ros2's messages of ``topics`` as a user reads them, ``read_ros2_messages(path)``."""
     messages: dict[str, list] = {}
     for m in read_ros2_messages(str(path), topics=topics):
         messages.setdefault(m.channel.topic, []).append(m.ros_msg)
     return messages
-
-
-def _channel_types(path: Path) -> dict[str, tuple[str, int]]:
-    """topic → (schema name, message count) from the file's summary."""
-    with path.open("rb") as f:
-        summary = make_reader(f).get_summary()
-    return {
-        c.topic: (summary.schemas[c.schema_id].name, summary.statistics.channel_message_counts.get(c.id, 0))
-        for c in summary.channels.values()
-    }
 
 
 def _in_order_within(recorded: list, received: list) -> bool:
@@ -272,12 +242,12 @@ def test_every_message_of_every_channel_decodes_with_mcap_ros2_and_rosbags(recor
     independent subscriber received (deserialized by rclpy), message for message; the design goal's feedback
     and status carry what the server published."""
     path = recorded_run["file"]
-    channels = _channel_types(path)
+    channels = channel_types(path)
     assert set(channels) == set(SUBSCRIBED), sorted(channels)
     counts = {topic: count for topic, (_type, count) in channels.items()}
     assert all(counts.values()), counts
-    bags = {topic: [plain(m) for m in messages] for topic, messages in _read_with_rosbags(path).items()}
-    ros2 = {topic: [plain(m) for m in messages] for topic, messages in _read_with_mcap_ros2(path).items()}
+    bags = {topic: [plain(m) for m in messages] for topic, messages in read_with_rosbags(path).items()}
+    ros2 = {topic: [plain(m) for m in messages] for topic, messages in read_with_mcap_ros2(path).items()}
     assert {topic: len(messages) for topic, messages in bags.items()} == counts
     assert {topic: len(messages) for topic, messages in ros2.items()} == counts
     for topic in channels:
@@ -327,14 +297,14 @@ def test_rosbag2_directory_reader_checks_every_type_hash(recorded_run, tmp_path)
         decoded = Counter(
             conn.topic for conn, _stamp, raw in reader.messages() if reader.deserialize(raw, conn.msgtype)
         )
-    assert decoded == {topic: count for topic, (_type, count) in _channel_types(path).items()}
+    assert decoded == {topic: count for topic, (_type, count) in channel_types(path).items()}
 
 
 def test_mcap_ros2_and_rosbags_read_identical_contents(recorded_run):
     path = recorded_run["file"]
     fb = f"{PICK}/feedback"
-    bags = _read_with_rosbags(path)
-    ros2 = _read_with_mcap_ros2(path)
+    bags = read_with_rosbags(path)
+    ros2 = read_with_mcap_ros2(path)
     assert set(ros2) == set(bags)
     assert {k: len(v) for k, v in ros2.items()} == {k: len(v) for k, v in bags.items()}
     for a, b in zip(ros2["/joint_states"], bags["/joint_states"], strict=True):

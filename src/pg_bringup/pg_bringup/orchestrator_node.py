@@ -23,12 +23,14 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
+from pg_bringup.action_worker import ActionWorker
 from pg_bringup.design_record import RunOutcome, build_record
 from pg_bringup.fallback import first_that_works
 from pg_bringup.graph import traj_namespaces
 from pg_bringup.quick import QUICK_OVERRIDES
 from pg_bringup.report import write_report
 from pg_bringup.verify import verify_design
+from pg_bringup.worker_pool import PoolCanceled, WorkerPool, WorkersLost
 from pg_core.errors import ErrorCode, PgError
 from pg_core.paths import check_within
 from pg_core.record import OutputFolderError, check_output_folder, plain, write_record
@@ -48,6 +50,7 @@ from pg_ros.convert import (
     xyz,
 )
 from pg_ros.node_params import declare_mesh_roots, declare_params, declare_roots
+from pg_ros.node_watch import NodeWatch
 from pg_ros.stage_server import GoalContext, StageServer, run_node
 from pg_traj.timing import plan_pick, write_trajectory_csv
 
@@ -58,6 +61,15 @@ RECORDER_SPLIT = "/recorder/split"
 RECORD_TOPIC = "/pg/design_record"
 RECORD_SETTLE = 0.3  # s for the recorder to receive the record before its file is closed
 SERVER_WAIT = 10.0  # s to wait for a stage's server before failing with its name
+RESTART_WAIT = 60.0  # s the same for a server that may be coming back from a restart
+
+
+class NodeLostError(PgError):
+    """The node serving a request died or was restarted while it held the request."""
+
+    def __init__(self, label: str) -> None:
+        super().__init__(ErrorCode.NODE_LOST, f"{label} died or was restarted while it held the request")
+        self.label = label
 
 
 class CanceledError(Exception):
@@ -89,13 +101,16 @@ class Orchestrator(Node):
         self.get_logger().info(f"serving /design_gripper with {self.workers} trajectory workers")
 
     # ------------------------------------------------------------ helpers
-    def _wait(self, future, ctx: GoalContext, timeout: float | None = None, on_cancel=None):
+    def _wait(self, future, ctx: GoalContext, timeout: float | None = None, on_cancel=None, watch=None):
+        """The result of ``future``; CanceledError on cancel, NodeLostError when ``watch`` sees its node go."""
         deadline = None if timeout is None else time.monotonic() + timeout
         while not future.done():
             if ctx.should_stop():
                 if on_cancel:
                     on_cancel()
                 raise CanceledError()
+            if watch is not None and watch.lost():
+                raise NodeLostError(watch.label)
             if deadline and time.monotonic() > deadline:
                 raise PgError(ErrorCode.INTERNAL, f"no answer within {timeout:.0f} s")
             time.sleep(0.02)
@@ -111,11 +126,20 @@ class Orchestrator(Node):
             raise CanceledError()
         return handle
 
-    def _need(self, client, name: str) -> None:
+    def _once_more_if_lost(self, what: str, call):
+        """``call()``, and once more when the node serving it was lost meanwhile (the supervisor restarts it);
+        a second loss ends the design with NODE_LOST."""
+        try:
+            return call()
+        except NodeLostError as exc:
+            self.get_logger().warning(f"{exc.message}: {what} once more")
+            return call()
+
+    def _need(self, client, name: str, wait: float = SERVER_WAIT) -> None:
         ready = (
-            client.wait_for_service(timeout_sec=SERVER_WAIT)
+            client.wait_for_service(timeout_sec=wait)
             if hasattr(client, "wait_for_service")
-            else (client.wait_for_server(timeout_sec=SERVER_WAIT))
+            else (client.wait_for_server(timeout_sec=wait))
         )
         if not ready:
             raise PgError(ErrorCode.INTERNAL, f"{name} is not running (waited {SERVER_WAIT:.0f} s): start the graph")
@@ -140,13 +164,15 @@ class Orchestrator(Node):
             run.scene = scene_from_spec(goal.object, run.params, self.mesh_roots)
             for repair in run.scene.repairs:
                 self.get_logger().warning(f"the object mesh: {repair}")
-            cands = self.stage_candidates(goal, ctx, run)
+            cands = self._once_more_if_lost("asking for candidates", lambda: self.stage_candidates(goal, ctx, run))
             stage = "trajectory"
             wins = self.stage_trajectory(goal, ctx, run, cands)
             stage = "topology"
             (best, best_traj), design = first_that_works(
                 wins,
-                lambda win: self.stage_topology(goal, ctx, run, *win, out_dir),
+                lambda win: self._once_more_if_lost(
+                    "running topology", lambda: self.stage_topology(goal, ctx, run, *win, out_dir)
+                ),
                 label=lambda win: f"rank {win[0].rank}",
                 on_failure=lambda win, exc: self.get_logger().warning(
                     f"topology failed for rank {win[0].rank} ({exc.message}); trying the next trajectory"
@@ -199,9 +225,10 @@ class Orchestrator(Node):
     def stage_candidates(self, goal, ctx: GoalContext, run: RunOutcome) -> list:
         t = time.monotonic()
         ctx.feedback(stage="candidates", progress=0.0, detail="sampling and ranking grasp configurations")
-        self._need(self.grasp, "the pg_grasp service")
+        self._need(self.grasp, "the pg_grasp service", wait=RESTART_WAIT)
         req = GenerateGraspCandidates.Request(object=goal.object, parameters=goal.parameters)
-        resp = self._wait(self.grasp.call_async(req), ctx)
+        watch = NodeWatch(self, "pg_grasp")
+        resp = self._wait(self.grasp.call_async(req), ctx, watch=watch)
         run.timing["candidates_s"] = time.monotonic() - t
         run.counts.update(sampled=resp.sampled, stable=resp.stable, reachable=resp.reachable)
         if resp.error.code != ErrorCode.OK:
@@ -211,64 +238,60 @@ class Orchestrator(Node):
         return list(resp.candidates)
 
     def stage_trajectory(self, goal, ctx: GoalContext, run: RunOutcome, cands: list):
+        """Hand the ranked candidates to the pg_traj workers (:class:`WorkerPool`): the successes, best first."""
         t = time.monotonic()
-        workers = [c for c in self.trajs if c.wait_for_server(timeout_sec=SERVER_WAIT if c is self.trajs[0] else 1.0)]
-        if not workers:
+        if not self.trajs[0].wait_for_server(timeout_sec=SERVER_WAIT):
             raise PgError(ErrorCode.INTERNAL, "no pg_traj worker is running (waited for /traj_0): start the graph")
-        need = run.params.traj.successes
-        queue = list(cands)
-        running: dict = {}  # worker → (candidate, goal handle future or handle, result future)
-        done: list = []
-        last = {}
+        last: dict[int, object] = {}
 
-        def feedback_for(rank):
-            def cb(msg):
-                last[rank] = msg.feedback
+        def feedback_for(cand):
+            def keep(msg) -> None:
+                last[cand.rank] = msg.feedback
 
-            return cb
+            return keep
 
-        stage_time = run.params.traj.stage_time
-        while queue or running:
-            succeeded = sum(r.success for _, r in done)
-            if succeeded >= need:
-                break
-            if 0 < stage_time < time.monotonic() - t and succeeded:
-                self.get_logger().info(
-                    f"trajectory stage: {stage_time:g} s spent, going on with {succeeded} of {need} successes"
-                )
-                break
-            if ctx.should_stop():
-                for _, (_, handle, _) in running.items():
-                    handle.cancel_goal_async()
-                raise CanceledError()
-            for w in workers:
-                if w in running or not queue:
-                    continue
-                cand = queue.pop(0)
-                g = OptimizeTrajectory.Goal(object=goal.object, candidate=cand, parameters=goal.parameters)
-                handle = self._send(w, g, ctx, feedback_for(cand.rank))
-                if not handle.accepted:
-                    queue.insert(0, cand)
-                    continue
-                running[w] = (cand, handle, handle.get_result_async())
-            for w, (cand, _, fut) in list(running.items()):
-                if fut.done():
-                    done.append((cand, fut.result().result))
-                    del running[w]
+        def make_goal(cand):
+            return OptimizeTrajectory.Goal(object=goal.object, candidate=cand, parameters=goal.parameters)
+
+        workers = [
+            ActionWorker(self, client, "pg_traj", ns, make_goal, feedback_for, ctx.should_stop)
+            for client, ns in zip(self.trajs, traj_namespaces(self.workers), strict=True)
+        ]
+        pool = WorkerPool(
+            workers,
+            succeeded=lambda result: result.success,
+            needed=run.params.traj.successes,
+            stage_time=run.params.traj.stage_time,
+        )
+
+        def progress(outcome, running: int, queued: int) -> None:
+            done = outcome.finished
             fb = [f"rank {r}: {m.evaluations} evals, cost {m.best.total:.3g}" for r, m in sorted(last.items())][-2:]
             ctx.feedback(
                 stage="trajectory",
-                progress=len(done) / max(1, min(len(cands), len(done) + len(running) + len(queue))),
+                progress=len(done) / max(1, min(len(cands), len(done) + running + queued)),
                 detail=f"{len(done)} tried, {sum(r.success for _, r in done)} succeeded; " + "; ".join(fb),
             )
-            time.sleep(0.1)
-        for _, (_, handle, _) in running.items():
-            handle.cancel_goal_async()
-        run.timing["trajectory_s"] = time.monotonic() - t
+
+        try:
+            outcome = pool.run(cands, should_stop=ctx.should_stop, on_progress=progress)
+        except PoolCanceled as exc:
+            raise CanceledError() from exc
+        except WorkersLost as exc:
+            raise PgError(ErrorCode.NODE_LOST, f"trajectory stage: {exc}") from exc
+        finally:
+            run.timing["trajectory_s"] = time.monotonic() - t
+        if outcome.stopped_by_time:
+            self.get_logger().info(f"trajectory stage: {run.params.traj.stage_time:g} s spent, going on")
+        for loss in outcome.losses:
+            self.get_logger().warning(f"{loss.worker} was lost while on rank {loss.item.rank}; the rank was re-queued")
+        done = outcome.finished
         run.counts["candidates_tried"] = len(done)
+        run.counts["trajectory_jobs_lost"] = len(outcome.losses)
         wins = sorted([(c, r) for c, r in done if r.success], key=lambda cr: cr[0].rank)
         if not wins:
             reasons = {r.error.message.split(" (")[0] for _, r in done if r.error.message}
+            reasons |= {f"{loss.worker} lost on rank {loss.item.rank}" for loss in outcome.losses}
             raise PgError(
                 ErrorCode.NO_TRAJECTORY,
                 f"no collision-free trajectory for {len(done)} candidates"
@@ -297,7 +320,7 @@ class Orchestrator(Node):
         t = time.monotonic()
         self._choose(run, cand, traj)
         run.counts["topology_tried"] = run.counts.get("topology_tried", 0) + 1
-        self._need(self.topopt, "the pg_topopt action")
+        self._need(self.topopt, "the pg_topopt action", wait=RESTART_WAIT)
         work = Path(tempfile.mkdtemp(prefix="pg_topopt_"))
         g = OptimizeTopology.Goal(
             object=goal.object,
@@ -320,10 +343,11 @@ class Orchestrator(Node):
                 detail=f"iteration {f.iteration}: compliance {f.compliance:.4g}, volume {f.volume_fraction:.3f}",
             )
 
+        watch = NodeWatch(self, "pg_topopt")
         handle = self._send(self.topopt, g, ctx, fb)
         if not handle.accepted:
             raise PgError(ErrorCode.INTERNAL, "pg_topopt is busy with another goal")
-        res = self._wait(handle.get_result_async(), ctx, on_cancel=handle.cancel_goal_async).result
+        res = self._wait(handle.get_result_async(), ctx, on_cancel=handle.cancel_goal_async, watch=watch).result
         run.timing["topology_s"] = run.timing.get("topology_s", 0.0) + time.monotonic() - t
         if not res.success:
             raise PgError(res.error.code or ErrorCode.TOPOLOGY_FAILED, res.error.message)
@@ -364,8 +388,14 @@ class Orchestrator(Node):
             ctx.feedback(stage="execution", progress=msg.feedback.progress, detail=msg.feedback.phase)
 
         g = ExecutePick.Goal(keyframes=keyframes_msg(run.keyframes), mode="")
+        watch = NodeWatch(self, "driver")
         handle = self._send(self.driver, g, ctx, fb)
-        res = self._wait(handle.get_result_async(), ctx, on_cancel=handle.cancel_goal_async).result
+        try:
+            res = self._wait(handle.get_result_async(), ctx, on_cancel=handle.cancel_goal_async, watch=watch).result
+        except NodeLostError as exc:  # never redone on its own: the arm stopped somewhere mid-pick
+            raise PgError(
+                ErrorCode.NODE_LOST, f"{exc.message} during the pick: check the arm before the next one"
+            ) from exc
         run.timing["execution_s"] = time.monotonic() - t
         run.verification["execution"] = {
             "value": res.max_tracking_error,

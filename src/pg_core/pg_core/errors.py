@@ -40,6 +40,7 @@ class ErrorCode(IntEnum):
     START_STATE_MISMATCH = 62
     CONTROLLER_INACTIVE = 63
     PICK_NOT_SETTLED = 64
+    NODE_LOST = 70
     CANCELED = 90
     INTERNAL = 99
 

@@ -28,6 +28,7 @@ uint16 ROBOT_STATE_STALE = 61
 uint16 START_STATE_MISMATCH = 62
 uint16 CONTROLLER_INACTIVE = 63  # nothing subscribes to the mode's command topic
 uint16 PICK_NOT_SETTLED = 64  # the arm did not reach a rest point or the pick's end in time
+uint16 NODE_LOST = 70  # a stage's node died (or was restarted) while it held the request, and the retry too
 uint16 CANCELED = 90
 uint16 INTERNAL = 99
 

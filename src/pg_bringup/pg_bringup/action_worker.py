@@ -1,0 +1,77 @@
+"""A pg_traj action server as a :class:`pg_bringup.worker_pool.Worker`: goals sent with
+:meth:`LockedActionClient.send_goal_answered`, a job lost when its server's node is replaced or gone
+(:class:`pg_ros.node_watch.NodeWatch`)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+from rclpy.node import Node
+
+from pg_ros.action_client import LockedActionClient
+from pg_ros.node_watch import NodeWatch
+
+GONE_AFTER = 10.0  # s without the action server on the graph before its job counts as lost
+
+
+class ActionJob:
+    """One goal on one server."""
+
+    def __init__(self, handle, watch: NodeWatch, client: LockedActionClient) -> None:
+        self.handle, self.watch, self.client = handle, watch, client
+        self.future = handle.get_result_async()
+        self._missing_since: float | None = None
+
+    def done(self) -> bool:
+        return self.future.done()
+
+    def result(self) -> Any:
+        return self.future.result().result
+
+    def lost(self) -> bool:
+        if self.watch.lost():
+            return True
+        if self.client.server_is_ready():
+            self._missing_since = None
+            return False
+        self._missing_since = self._missing_since or time.monotonic()
+        return time.monotonic() - self._missing_since > GONE_AFTER
+
+    def cancel(self) -> None:
+        self.handle.cancel_goal_async()
+
+
+class ActionWorker:
+    """The server ``namespace/node_name``'s action ``client``; ``make_goal(item)`` builds its goal."""
+
+    def __init__(
+        self,
+        node: Node,
+        client: LockedActionClient,
+        node_name: str,
+        namespace: str,
+        make_goal: Callable[[Any], Any],
+        feedback_for: Callable[[Any], Callable] | None = None,
+        should_stop: Callable[[], bool] | None = None,
+    ) -> None:
+        self.node, self.client, self.node_name, self.namespace = node, client, node_name, namespace
+        self.make_goal, self.feedback_for, self.should_stop = make_goal, feedback_for, should_stop
+        self.name = f"{namespace.rstrip('/')}/{node_name}"
+
+    def available(self) -> bool:
+        return self.client.server_is_ready()
+
+    def start(self, item: Any) -> ActionJob | None:
+        watch = NodeWatch(self.node, self.node_name, self.namespace)  # before the goal: the node that gets it
+        feedback = self.feedback_for(item) if self.feedback_for else None
+        try:
+            handle = self.client.send_goal_answered(
+                self.make_goal(item), feedback_callback=feedback, should_stop=self.should_stop
+            )
+        except TimeoutError:  # answered none of its tries: gone, or about to be restarted
+            return None
+        if handle is None or not handle.accepted:
+            return None
+        return ActionJob(handle, watch, self.client)

@@ -1,0 +1,153 @@
+"""Hand items (ranked grasp candidates) to idle workers until enough have succeeded: the trajectory stage's
+scheduler, free of ROS so that its rules are tested directly.
+
+A worker is anything that can start a job on an item (a pg_traj action server, behind an adapter in the
+orchestrator); a job ends with a result, or is lost (its server died or was replaced mid-goal). Rules:
+
+- items go out in the order given (best ranked first), each to the first idle, available worker;
+- the pool stops once ``needed`` results succeeded, once the items run out, or once ``stage_time`` seconds
+  passed with at least one success; jobs still running are then cancelled;
+- every finished result is kept, failures included (their reasons explain a stage that found nothing);
+- the item of a lost job goes back to the front of the queue, for another worker or the restarted one, up
+  to ``max_losses`` times per item (a candidate that kills every worker it touches is not retried forever);
+- when no worker has been available for ``lost_after`` seconds while items wait, :class:`WorkersLost` says
+  which workers are gone.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+
+class Job(Protocol):
+    def done(self) -> bool:
+        """The job has its result."""
+
+    def result(self) -> Any:
+        """The result (only once :meth:`done`)."""
+
+    def lost(self) -> bool:
+        """The worker running the job is gone or was replaced: the result will never come."""
+
+    def cancel(self) -> None:
+        """Ask the worker to stop (no wait)."""
+
+
+class Worker(Protocol):
+    name: str
+
+    def available(self) -> bool:
+        """The worker's server is on the graph now."""
+
+    def start(self, item: Any) -> Job | None:
+        """Start a job on ``item``; None when the worker refused it (busy)."""
+
+
+class WorkersLost(RuntimeError):  # noqa: N818  (an outcome, named as the others in this module)
+    """No worker is left to run the items that wait."""
+
+    def __init__(self, names: Sequence[str], waited: float) -> None:
+        super().__init__(f"no trajectory worker available for {waited:.0f} s (lost: {', '.join(names)})")
+        self.names = list(names)
+
+
+class PoolCanceled(RuntimeError):  # noqa: N818
+    """``should_stop`` turned true; every running job was cancelled."""
+
+
+@dataclass
+class Loss:
+    """A job that never finished: its item and the worker that lost it."""
+
+    item: Any
+    worker: str
+
+
+@dataclass
+class PoolOutcome:
+    finished: list[tuple[Any, Any]] = field(default_factory=list)  # (item, result), in finishing order
+    losses: list[Loss] = field(default_factory=list)
+    stopped_by_time: bool = False
+    workers_of: dict[int, str] = field(default_factory=dict)  # id(item) → name of the worker that finished it
+
+    def successes(self, succeeded: Callable[[Any], bool]) -> list[tuple[Any, Any]]:
+        return [(item, result) for item, result in self.finished if succeeded(result)]
+
+
+@dataclass
+class WorkerPool:
+    workers: Sequence[Worker]
+    succeeded: Callable[[Any], bool]  # result → success
+    needed: int = 1
+    stage_time: float = 0.0  # s; 0: no limit
+    max_losses: int = 2  # times one item may be lost before it counts as failed for good
+    lost_after: float = 30.0  # s without any available worker before giving up
+    poll: float = 0.05  # s between looks at the jobs
+    clock: Callable[[], float] = time.monotonic
+    sleep: Callable[[float], None] = time.sleep
+
+    def run(
+        self,
+        items: Sequence[Any],
+        should_stop: Callable[[], bool] = lambda: False,
+        on_progress: Callable[[PoolOutcome, int, int], None] | None = None,
+    ) -> PoolOutcome:
+        """Run ``items``; ``on_progress(outcome, running, queued)`` is called on every look."""
+        outcome = PoolOutcome()
+        queue = list(items)
+        losses: dict[int, int] = {}
+        running: dict[str, tuple[Any, Job]] = {}
+        start = self.clock()
+        unavailable_since: float | None = None
+        try:
+            while True:
+                self._collect(running, queue, losses, outcome)
+                if not (queue or running):
+                    break
+                wins = len(outcome.successes(self.succeeded))
+                if wins >= self.needed:
+                    break
+                if 0 < self.stage_time < self.clock() - start and wins:
+                    outcome.stopped_by_time = True
+                    break
+                if should_stop():
+                    raise PoolCanceled()
+                idle = [w for w in self.workers if w.name not in running and w.available()]
+                if queue and not idle and not running:
+                    unavailable_since = unavailable_since if unavailable_since is not None else self.clock()
+                    if self.clock() - unavailable_since > self.lost_after:
+                        raise WorkersLost([w.name for w in self.workers], self.clock() - unavailable_since)
+                else:
+                    unavailable_since = None
+                for worker in idle:
+                    if not queue:
+                        break
+                    job = worker.start(queue[0])
+                    if job is not None:
+                        running[worker.name] = (queue.pop(0), job)
+                if on_progress is not None:
+                    on_progress(outcome, len(running), len(queue))
+                self.sleep(self.poll)
+        finally:
+            for _, job in running.values():
+                job.cancel()
+        return outcome
+
+    def _collect(
+        self, running: dict[str, tuple[Any, Job]], queue: list, losses: dict[int, int], outcome: PoolOutcome
+    ) -> None:
+        """Move finished jobs to the outcome and put the items of lost ones back in front of the queue."""
+        for name, (item, job) in list(running.items()):
+            if job.done():
+                outcome.finished.append((item, job.result()))
+                outcome.workers_of[id(item)] = name
+                del running[name]
+            elif job.lost():
+                del running[name]
+                outcome.losses.append(Loss(item, name))
+                losses[id(item)] = losses.get(id(item), 0) + 1
+                if losses[id(item)] <= self.max_losses:
+                    queue.insert(0, item)

@@ -1,0 +1,110 @@
+"""Faults during a design: a stage's node SIGKILLed while it serves the run. The supervisor restarts it; the
+orchestrator notices (the node's /rosout endpoint is new or gone), hands a lost trajectory candidate to
+another worker and redoes a lost grasp or topology request once; the design then ends as it would have."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+import rosproc
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+ROOT = Path(__file__).resolve().parents[1]
+MESH = ROOT / "bench/objects/pallet.stl"
+FASTER = ["--set", "topopt.voxel=0.004", "--set", "topopt.iterations=12", "--set", "traj.max_time=90.0"]
+
+
+@pytest.fixture(autouse=True)
+def domain():
+    rosproc.isolate_domain()
+
+
+class Design:
+    """``./pg design --quick`` on the pallet, its stderr in a file the test reads while it runs."""
+
+    def __init__(self, out: Path, *extra: str) -> None:
+        self.out = out
+        self.stderr_path = out.parent / f"{out.name}.stderr"
+        with open(self.stderr_path, "w") as stderr:
+            self.proc = subprocess.Popen(
+                [str(ROOT / "pg"), "design", str(MESH), "--quick", "--out", str(out), *FASTER, *extra],
+                stdout=subprocess.DEVNULL,
+                stderr=stderr,
+                env=dict(os.environ),
+            )
+
+    def log(self, node: str) -> str:
+        path = self.out.parent / f"{self.out.name}.logs" / f"{node}.log"
+        return path.read_text() if path.is_file() else ""
+
+    def wait_for(self, text: str, timeout: float, where: str = "") -> None:
+        deadline = time.monotonic() + timeout
+        while text not in (self.log(where) if where else self.stderr_path.read_text()):
+            assert self.proc.poll() is None, f"exited with {self.proc.returncode}:\n{self.stderr_path.read_text()}"
+            assert time.monotonic() < deadline, f"no '{text}' within {timeout} s"
+            time.sleep(0.1)
+
+    def kill_node(self, marker: str) -> int:
+        """SIGKILL the CLI's child whose command line holds ``marker``; its pid."""
+        for stat in Path("/proc").glob("[0-9]*/stat"):
+            try:
+                parent = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+                command = (stat.parent / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+            except (OSError, ValueError):
+                continue
+            if parent == self.proc.pid and marker in command:
+                os.kill(int(stat.parent.name), signal.SIGKILL)
+                return int(stat.parent.name)
+        raise AssertionError(f"no node process with '{marker}'")
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=40)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+
+
+@pytest.fixture
+def designs():
+    started: list[Design] = []
+    yield started
+    for design in started:
+        design.stop()
+
+
+def test_a_killed_trajectory_worker_and_topology_server_do_not_end_the_design(tmp_path, designs):
+    design = Design(tmp_path / "pallet", "--set", "traj.successes=2")
+    designs.append(design)
+    design.wait_for("[trajectory]", timeout=240)
+    time.sleep(2.0)  # both workers hold a candidate by now
+    design.kill_node("__ns:=/traj_0")
+    design.wait_for("[topology]", timeout=400)
+    time.sleep(1.0)
+    design.kill_node("topopt_node")
+    assert design.proc.wait(timeout=600) == 0, design.stderr_path.read_text()[-3000:]
+    record = json.loads((tmp_path / "pallet" / "design.json").read_text())
+    assert record["success"] is True
+    assert record["counts"]["trajectory_jobs_lost"] >= 1
+    assert record["counts"]["topology_tried"] == 2  # the lost run and the one redone
+    orchestrator = design.log("orchestrator")
+    assert "/traj_0/pg_traj was lost while on rank" in orchestrator
+    assert "/pg_topopt died or was restarted while it held the request: running topology once more" in orchestrator
+
+
+def test_a_killed_grasp_server_is_asked_once_more(tmp_path, designs):
+    design = Design(tmp_path / "pallet")
+    designs.append(design)
+    design.wait_for("[candidates]", timeout=240)
+    design.kill_node("grasp_node")
+    design.wait_for("asking for candidates once more", timeout=60, where="orchestrator")
+    design.wait_for("[trajectory]", timeout=240)  # the second request was answered
+    design.stop()
+    assert design.proc.returncode == 143

@@ -14,6 +14,8 @@ from pathlib import Path
 import pytest
 import rosproc
 
+from pg_core.record import read_record, write_record
+
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 ROOT = Path(__file__).resolve().parents[1]
 MESH = ROOT / "bench/objects/pallet.stl"
@@ -108,3 +110,47 @@ def test_a_killed_grasp_server_is_asked_once_more(tmp_path, designs):
     design.wait_for("[trajectory]", timeout=240)  # the second request was answered
     design.stop()
     assert design.proc.returncode == 143
+
+
+def test_a_killed_orchestrator_ends_the_cli_and_keeps_the_earlier_record(tmp_path, designs):
+    out = tmp_path / "pallet"
+    write_record(out, minimal_record(), {"a.txt": b"the earlier design"})
+    design = Design(out)
+    designs.append(design)
+    design.wait_for("[trajectory]", timeout=240)
+    design.kill_node("orchestrator_node")
+    killed = time.monotonic()
+    assert design.proc.wait(timeout=60) == 1
+    assert time.monotonic() - killed < 15
+    assert "the orchestrator died (or was restarted) during the design" in design.stderr_path.read_text()
+    assert (out / "a.txt").read_bytes() == b"the earlier design" and read_record(out)["success"] is False
+
+
+def test_a_driver_killed_during_the_pick_ends_with_node_lost(tmp_path, designs):
+    design = Design(tmp_path / "pallet", "--execute")
+    designs.append(design)
+    design.wait_for("[execution]", timeout=400)
+    design.kill_node("driver_node")
+    assert design.proc.wait(timeout=60) == 1
+    record = read_record(tmp_path / "pallet")
+    assert record["error"]["name"] == "NODE_LOST" and "during the pick" in record["error"]["message"]
+    assert record["error"]["stage"] == "execution"
+
+
+def minimal_record() -> dict:
+    """A record as a design that failed at once writes it."""
+    from pg_core.robot import JOINT_NAMES
+
+    return {
+        "success": False,
+        "error": {"code": 20, "name": "NO_STABLE_CANDIDATE", "message": "none"},
+        "object": {"mesh": "object.stl", "units": "m", "pose_in_base": [0.1, 0.6, 0.0, 0, 0, 0, 1.0]},
+        "robot": {
+            "urdf": "ur5_robot.urdf",
+            "base_frame": "base_link",
+            "flange_frame": "tool0",
+            "joint_names": JOINT_NAMES,
+        },
+        "parameters": {"grasp": {"mu": 0.5}, "traj": {"floor_clearance": 0.05}},
+        "timing": {"total_s": 0.0},
+    }

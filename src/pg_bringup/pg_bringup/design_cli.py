@@ -35,6 +35,7 @@ from pg_core.record import OutputFolderError, check_output_folder
 from pg_msgs.action import DesignGripper
 from pg_ros.action_client import LockedActionClient
 from pg_ros.convert import parameters_msg
+from pg_ros.node_watch import NodeWatch
 
 ACTION = "/design_gripper"
 STAGES = ("candidates", "trajectory", "topology", "verification", "execution", "record")
@@ -88,7 +89,7 @@ def run_design(args: argparse.Namespace) -> int:
                 if not started:
                     claim_graph(args, out, client, lock, deadline, started)
                 try:
-                    code = send(client, goal, deadline - time.monotonic())
+                    code = send(client, goal, deadline - time.monotonic(), NodeWatch(ros.node, "orchestrator"))
                     break
                 except BusyError:
                     if time.monotonic() > deadline:
@@ -190,9 +191,10 @@ STOP_WAIT = 20.0  # s: the same after a signal, when whoever sent it is waiting 
 QUEUE_POLL = 1.0  # s: how often a queued design looks for its turn
 
 
-def send(client: LockedActionClient, goal, timeout: float) -> int:
+def send(client: LockedActionClient, goal, timeout: float, orchestrator: NodeWatch | None = None) -> int:
     """Send the goal, show its progress, print the summary; the exit code: 0 success, 1 failure, 4 no
-    answer, ``TIMED_OUT`` past ``timeout`` s (cancelled), 128 + the signal on SIGINT/SIGTERM/SIGHUP
+    answer, ``TIMED_OUT`` past ``timeout`` s (cancelled), 1 when the ``orchestrator`` node is lost meanwhile,
+    128 + the signal on SIGINT/SIGTERM/SIGHUP
     (cancelled; the summary of what the record holds is printed when it comes in time). Raises BusyError when
     the orchestrator refuses the goal because it runs another design."""
     bars: dict[str, tqdm] = {}
@@ -233,6 +235,13 @@ def send(client: LockedActionClient, goal, timeout: float) -> int:
             raise BusyError()
         result_future = handle.get_result_async()
         while not result_future.done():
+            if orchestrator is not None and orchestrator.lost():
+                print(
+                    "pg design: the orchestrator died (or was restarted) during the design: no record of it "
+                    "was written (NODE_LOST); its log says why",
+                    file=sys.stderr,
+                )
+                return 1
             if time.monotonic() > deadline:
                 print(f"pg design: gave up after {timeout:.0f} s, cancelling every stage ...", file=sys.stderr)
                 handle.cancel_goal_async()

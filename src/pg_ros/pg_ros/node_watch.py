@@ -28,7 +28,9 @@ def incarnations(node: Node, name: str, namespace: str = "/") -> frozenset[bytes
 class NodeWatch:
     """Watches one node from the moment a request is sent to it; :meth:`lost` says whether it was replaced.
 
-    Graph queries cost a little, so a look is made at most every ``period`` seconds.
+    Graph queries cost a little, so a look is made at most every ``period`` seconds. Discovery names a new
+    peer's endpoints a moment after it sees them, so when the node is not named yet at the start, the first
+    look that finds it sets the start.
     """
 
     def __init__(self, node: Node, name: str, namespace: str = "/", period: float = 1.0) -> None:
@@ -42,12 +44,15 @@ class NodeWatch:
         return f"{self.namespace.rstrip('/')}/{self.name}"
 
     def lost(self) -> bool:
-        if self._lost or not self.start:  # not seen at the start: no ground to call it lost
-            return self._lost
+        if self._lost:
+            return True
         if time.monotonic() - self._last_look < self.period:
             return False
         self._last_look = time.monotonic()
         now = incarnations(self.node, self.name, self.namespace)
+        if not self.start:  # the graph had not named the node's endpoints yet: what it shows first is the start
+            self.start = now
+            return False
         # Right after a restart the dead process's endpoint may linger until its lease ends, so the start can
         # hold two: lost when none of them is left or a newer one joined, not when the dead one finally goes.
         self._lost = not (self.start & now) or bool(now - self.start)

@@ -2,7 +2,7 @@
 
 Sections (each prints its own table; choose with ``--sections``):
 
-- ``planning``: :func:`pg_traj.timing.plan_pick` for a pick with a 4-keyframe insert, the approach from a
+- ``planning``: :func:`pg_pick.timing.plan_pick` for a pick with a 4-keyframe insert, the approach from a
   start state, the 10 cm lift (differential IK included) and the retreat, at 125 Hz (UR5 CB3) and 500 Hz
   (UR5e). Keyframes are drawn within the paper's keyframe bounds around the default grasp, one set per
   repeat (seeded). Reports median / p95 / max wall time, and the pick's duration and sample count.
@@ -47,7 +47,7 @@ from mcap_ros2._dynamic import serialize_dynamic  # noqa: E402
 from pg_bringup.mcap_io import BagWriter, message_definition, summarize  # noqa: E402
 from pg_core.params import DriverParams, Params  # noqa: E402
 from pg_core.robot import JOINT_NAMES, default_robot  # noqa: E402
-from pg_traj.timing import plan_pick  # noqa: E402
+from pg_pick.timing import plan_pick  # noqa: E402
 
 
 def pick_inputs(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -154,8 +154,8 @@ def bench_jitter(args: argparse.Namespace) -> None:
         ros_args = ["--ros-args", "-p", f"driver.control_rate:={rate}", "-p", "driver.stale_timeout:=0.5"]
         plan = plan_pick(np.array(DriverParams().sim_initial_joints), KEYFRAMES, DriverParams(control_rate=rate))
         with tempfile.TemporaryDirectory() as tmp:
-            sim = rosproc.start([str(rosproc.node_executable("pg_traj", "sim_ur5_node")), *ros_args], Path(tmp) / "s")
-            driver = rosproc.start([str(rosproc.node_executable("pg_traj", "driver_node")), *ros_args], Path(tmp) / "d")
+            sim = rosproc.start([str(rosproc.node_executable("pg_sim", "sim_ur5_node")), *ros_args], Path(tmp) / "s")
+            driver = rosproc.start([str(rosproc.node_executable("pg_pick", "driver_node")), *ros_args], Path(tmp) / "d")
             try:
                 with rosproc.client_node("bench_jitter") as node:
                     stamps: list[tuple[int, int]] = []

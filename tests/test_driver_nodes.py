@@ -58,7 +58,7 @@ class Rig:
         self.sim = None
         self.driver = rosproc.start(
             [
-                str(rosproc.node_executable("pg_traj", "driver_node")),
+                str(rosproc.node_executable("pg_pick", "driver_node")),
                 *common_args(
                     "-p",
                     f"driver.stale_timeout:={STALE}",
@@ -106,7 +106,7 @@ class Rig:
         self.stop_sim()
         self.sim_starts = getattr(self, "sim_starts", 0) + 1
         self.sim = rosproc.start(
-            [str(rosproc.node_executable("pg_traj", "sim_ur5_node")), *common_args(*extra)],
+            [str(rosproc.node_executable("pg_sim", "sim_ur5_node")), *common_args(*extra)],
             self.tmp / f"sim_{self.sim_starts}.log",
         )
         self.wait_for_states()
@@ -273,7 +273,7 @@ def other_driver(rig: Rig, name: str, *args: str, listens: bool = True):
     longer than a short ``driver.state_wait`` to discover the sim."""
     listeners = rig.node.count_subscribers("/joint_states")
     proc = rosproc.start(
-        [str(rosproc.node_executable("pg_traj", "driver_node")), *common_args("-r", f"__node:={name}", *args)],
+        [str(rosproc.node_executable("pg_pick", "driver_node")), *common_args("-r", f"__node:={name}", *args)],
         rig.tmp / f"{name}.log",
     )
     client = LockedActionClient(rig.node, ExecutePick, f"/{name}/execute_pick")

@@ -101,11 +101,11 @@ def recorded_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("recorder")
     out = tmp / "run.mcap"
     sim = rosproc.start(
-        [str(rosproc.node_executable("pg_traj", "sim_ur5_node")), "--ros-args", *RATE_ARGS], tmp / "sim.log"
+        [str(rosproc.node_executable("pg_sim", "sim_ur5_node")), "--ros-args", *RATE_ARGS], tmp / "sim.log"
     )
     driver = rosproc.start(
         [
-            str(rosproc.node_executable("pg_traj", "driver_node")),
+            str(rosproc.node_executable("pg_pick", "driver_node")),
             "--ros-args",
             *RATE_ARGS,
             "-p",

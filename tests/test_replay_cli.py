@@ -118,7 +118,7 @@ def test_summary(recording):
 def test_republished_commands_drive_the_sim(recording, tmp_path):
     """Twice as fast: the arm follows the ramp to its end in about half a second."""
     sim = rosproc.start(
-        [str(rosproc.node_executable("pg_traj", "sim_ur5_node")), "--ros-args", "-p", f"driver.control_rate:={RATE}"],
+        [str(rosproc.node_executable("pg_sim", "sim_ur5_node")), "--ros-args", "-p", f"driver.control_rate:={RATE}"],
         tmp_path / "sim.log",
     )
     try:

@@ -10,10 +10,13 @@
   <exec_depend>pg_core</exec_depend>
   <exec_depend>pg_grasp</exec_depend>
   <exec_depend>pg_traj</exec_depend>
+  <exec_depend>pg_pick</exec_depend>
+  <exec_depend>pg_sim</exec_depend>
   <exec_depend>pg_topopt</exec_depend>
   <exec_depend>pg_ros</exec_depend>
   <exec_depend>pg_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <test_depend>python3-pytest</test_depend>
 

@@ -3,7 +3,7 @@
 <package format="3">
   <name>pg_traj</name>
   <version>0.1.0</version>
-  <description>Trajectory and skeleton co-optimization (pure library), the OptimizeTrajectory action, the driver and a simulated UR5.</description>
+  <description>Trajectory and skeleton co-optimization (pure library) and the OptimizeTrajectory action.</description>
   <maintainer email="maintainers@passive-gripper.dev">passive-gripper maintainers</maintainer>
   <license>BSD-3-Clause</license>
 
@@ -11,9 +11,7 @@
   <exec_depend>pg_msgs</exec_depend>
   <exec_depend>pg_ros</exec_depend>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
-  <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>
 

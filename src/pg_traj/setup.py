@@ -14,17 +14,12 @@ setup(
     zip_safe=True,
     maintainer="passive-gripper maintainers",
     maintainer_email="maintainers@passive-gripper.dev",
-    description=(
-        "Trajectory and skeleton co-optimization (pure library), the OptimizeTrajectory action, "
-        "the driver and a simulated UR5."
-    ),
+    description="Trajectory and skeleton co-optimization (pure library) and the OptimizeTrajectory action.",
     license="BSD-3-Clause",
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "traj_node = pg_traj.node:main",
-            "sim_ur5_node = pg_traj.sim_ur5_node:main",
-            "driver_node = pg_traj.driver_node:main",
         ]
     },
 )

@@ -51,6 +51,7 @@ class RunOutcome:
     counts: dict[str, int] = field(default_factory=dict)
     history: dict[str, list] = field(default_factory=dict)
     trajectory_csv: Path | None = None
+    trajectory_start: str = ""  # where trajectory.csv starts: /joint_states (the arm's state) or a parameter
     mcap_path: Path | None = None
     source: str = ""
 
@@ -144,6 +145,7 @@ def build_record(run: RunOutcome) -> tuple[dict[str, Any], dict[str, bytes | Pat
         record["verification"] = run.verification
     if run.trajectory_csv is not None and Path(run.trajectory_csv).is_file():
         files["trajectory.csv"] = Path(run.trajectory_csv)
+        record["trajectory_start"] = run.trajectory_start
     if run.mcap_path is not None and Path(run.mcap_path).is_file():
         files["run.mcap"] = Path(run.mcap_path)
     record["files"] = {name: FILE_NOTES.get(name, "") for name in files}

@@ -44,8 +44,8 @@ def graph_nodes(workers: int = 2, simulated: bool = True, record: bool = True) -
     nodes += [NodeSpec("pg_traj", "pg_traj", "traj_node", namespace=ns) for ns in traj_namespaces(workers)]
     nodes.append(NodeSpec("pg_topopt", "pg_topopt", "topopt_node"))
     if simulated:
-        nodes.append(NodeSpec("sim_ur5", "pg_traj", "sim_ur5_node"))
-    nodes.append(NodeSpec("driver", "pg_traj", "driver_node"))
+        nodes.append(NodeSpec("sim_ur5", "pg_sim", "sim_ur5_node"))
+    nodes.append(NodeSpec("driver", "pg_pick", "driver_node"))
     if record:
         nodes.append(NodeSpec("recorder", "pg_bringup", "recorder_node", restart=False))
     nodes.append(NodeSpec("orchestrator", "pg_bringup", "orchestrator_node"))

@@ -42,7 +42,6 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import yaml
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
@@ -55,7 +54,8 @@ from mcap_ros2._vendor.rosidl_adapter.parser import InvalidSpecification
 from mcap_ros2.decoder import DecoderFactory
 
 from pg_core.robot import JOINT_NAMES
-from pg_traj.sim_model import TrajectoryPoint, build_trajectory  # the trajectory controller's interpolation
+from pg_pick.tracking import TrackingError, tracking_errors
+from pg_pick.ur_interface import JOINT_STATES_TOPIC, STREAM_TOPIC, TRAJECTORY_TOPIC
 
 PROFILE = "ros2"
 SCHEMA_ENCODING = "ros2msg"
@@ -69,9 +69,6 @@ PRIMITIVES = frozenset(
     {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32"}
     | {"int64", "uint64", "string", "wstring"}
 )
-JOINT_STATES_TOPIC = "/joint_states"
-STREAM_TOPIC = "/forward_position_controller/commands"
-TRAJECTORY_TOPIC = "/scaled_joint_trajectory_controller/joint_trajectory"
 _ACTION_SECTIONS = {"Goal": 0, "Result": 1, "Feedback": 2}
 _SERVICE_SECTIONS = {"Request": 0, "Response": 1}
 # The types rosidl generates around an interface's own sections, which no interface file spells out (their
@@ -662,17 +659,6 @@ class TopicSummary:
 
 
 @dataclass(frozen=True)
-class TrackingError:
-    """Largest |commanded − measured| joint position (rad) over the joint states while a command was
-    active: overall, per joint, the number of state samples compared, and the command topic."""
-
-    max_error: float
-    per_joint: dict[str, float]
-    samples: int
-    command_topic: str
-
-
-@dataclass(frozen=True)
 class BagSummary:
     """What ``pg replay`` prints: topics, total count, duration (s), tracking error (None without both a
     command topic and ``/joint_states``)."""
@@ -757,100 +743,5 @@ def summarize(
     }
     start = min((t.first_ns for t in summaries.values()), default=0)
     end = max((t.last_ns for t in summaries.values()), default=0)
-    tracking = []
-    if states:
-        state_t, state_q, state_v = _joint_state_arrays(states, joint_names)
-        if stream:
-            cmd_t = np.array([t for t, _ in stream], dtype=np.int64)
-            cmd_q = np.array([np.asarray(m.data, dtype=float)[: len(joint_names)] for _, m in stream])
-            err = stream_tracking_error(cmd_t, cmd_q, state_t, state_q)
-            if err is not None:
-                tracking.append(_tracking(err, joint_names, stream_topic))
-        if trajectories:
-            err = trajectory_tracking_error(trajectories, state_t, state_q, state_v, joint_names)
-            if err is not None:
-                tracking.append(_tracking(err, joint_names, trajectory_topic))
+    tracking = tracking_errors(states, stream, trajectories, joint_names, stream_topic, trajectory_topic)
     return BagSummary(Path(path), summaries, start, end, tracking)
-
-
-def _tracking(err: np.ndarray, joint_names: Sequence[str], topic: str) -> TrackingError:
-    """``err`` (N, J) absolute errors, NaN where a joint was not measured."""
-    per_joint = np.nanmax(err, axis=0)
-    return TrackingError(
-        float(np.nanmax(per_joint)), {j: float(v) for j, v in zip(joint_names, per_joint)}, len(err), topic
-    )
-
-
-def _joint_state_arrays(states: Sequence[tuple[int, Any]], joint_names: Sequence[str]):
-    """(t (N,) ns, q (N, J), qd (N, J)) from JointState messages, columns by joint name (NaN when absent)."""
-    t = np.array([s[0] for s in states], dtype=np.int64)
-    q = np.full((len(states), len(joint_names)), np.nan)
-    qd = np.full_like(q, np.nan)
-    col = {name: j for j, name in enumerate(joint_names)}
-    for i, (_, msg) in enumerate(states):
-        for k, name in enumerate(msg.name):
-            j = col.get(name)
-            if j is None:
-                continue
-            if k < len(msg.position):
-                q[i, j] = msg.position[k]
-            if k < len(msg.velocity):
-                qd[i, j] = msg.velocity[k]
-    return t, q, qd
-
-
-def stream_tracking_error(
-    cmd_t: np.ndarray, cmd_q: np.ndarray, state_t: np.ndarray, state_q: np.ndarray
-) -> np.ndarray | None:
-    """|q_state − q_cmd| (N, J) for the states logged between the first and the last command, each against
-    the latest command at that time (the position the controller was holding as its target)."""
-    inside = (state_t >= cmd_t[0]) & (state_t <= cmd_t[-1])
-    if not np.any(inside):
-        return None
-    idx = np.searchsorted(cmd_t, state_t[inside], side="right") - 1
-    return np.abs(state_q[inside] - cmd_q[idx])
-
-
-def trajectory_tracking_error(
-    trajectories: Sequence[tuple[int, Any]],
-    state_t: np.ndarray,
-    state_q: np.ndarray,
-    state_v: np.ndarray,
-    joint_names: Sequence[str],
-) -> np.ndarray | None:
-    """|q_state − q_ref| (N, J) for the states logged while a JointTrajectory ran; the reference is sampled
-    as the joint_trajectory_controller samples it (from the state at the start, header stamp or else log
-    time); a newer trajectory replaces the running one from its start."""
-    starts = []
-    for log_t, msg in trajectories:
-        stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-        starts.append(stamp if stamp != 0 else log_t)
-    errors = []
-    for i, (_, msg) in enumerate(trajectories):
-        if not msg.points or sorted(msg.joint_names) != sorted(joint_names):
-            continue
-        start = starts[i]
-        before = np.flatnonzero(state_t <= start)
-        if before.size == 0:
-            continue
-        k0 = int(before[-1])
-        points = [
-            TrajectoryPoint(
-                list(p.positions),
-                list(p.velocities),
-                list(p.accelerations),
-                (),
-                p.time_from_start.sec + p.time_from_start.nanosec * 1e-9,
-            )
-            for p in msg.points
-        ]
-        qd0 = None if np.any(np.isnan(state_v[k0])) else state_v[k0]
-        ref = build_trajectory(list(msg.joint_names), points, state_q[k0], qd0, list(joint_names))
-        stop = start + int(ref.end_time * 1e9)
-        if i + 1 < len(trajectories):
-            stop = min(stop, starts[i + 1])
-        inside = (state_t >= start) & (state_t <= stop)
-        if np.any(inside):
-            q_ref, _, _ = ref.sample((state_t[inside] - start) * 1e-9)
-            errors.append(np.abs(state_q[inside] - q_ref))
-    return np.concatenate(errors) if errors else None

@@ -20,6 +20,7 @@ import trimesh
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
+from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
@@ -34,8 +35,11 @@ from pg_bringup.worker_pool import PoolCanceled, WorkerPool, WorkersLost
 from pg_core.errors import ErrorCode, PgError
 from pg_core.paths import check_within
 from pg_core.record import OutputFolderError, check_output_folder, plain, write_record
+from pg_core.robot import JOINT_NAMES
 from pg_msgs.action import DesignGripper, ExecutePick, OptimizeTopology, OptimizeTrajectory
 from pg_msgs.srv import GenerateGraspCandidates
+from pg_pick.timing import plan_pick, write_trajectory_csv
+from pg_pick.ur_interface import JOINT_STATES_TOPIC, joint_vectors
 from pg_ros.action_client import LockedActionClient
 from pg_ros.convert import (
     contacts_from_msgs,
@@ -49,10 +53,10 @@ from pg_ros.convert import (
     skeleton_from_msg,
     xyz,
 )
+from pg_ros.helper_node import helper_node, take_queued
 from pg_ros.node_params import declare_mesh_roots, declare_params, declare_roots
 from pg_ros.node_watch import NodeWatch
 from pg_ros.stage_server import GoalContext, StageServer, run_node
-from pg_traj.timing import plan_pick, write_trajectory_csv
 
 GRASP_SERVICE = "/generate_grasp_candidates"
 TOPOPT_ACTION = "/pg_topopt/optimize_topology"
@@ -97,6 +101,12 @@ class Orchestrator(Node):
         self.split = self.create_client(Trigger, RECORDER_SPLIT, callback_group=group)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.record_pub = self.create_publisher(String, RECORD_TOPIC, latched)
+        # The arm's latest state, the start of the record's trajectory.csv; never spun (read when needed),
+        # so the joint states at up to 500 Hz cost this node nothing.
+        self.state_node = helper_node(self, "state")
+        self._joint_states = self.state_node.create_subscription(
+            JointState, self.resolve_topic_name(JOINT_STATES_TOPIC), lambda _msg: None, 1
+        )
         self.server = StageServer(self, DesignGripper, "/design_gripper", self.execute)
         self.get_logger().info(f"serving /design_gripper with {self.workers} trajectory workers")
 
@@ -373,12 +383,23 @@ class Orchestrator(Node):
         checks = verify_design(run.scene, c["contacts"], c["normals"], run.keyframes, body, run.params)
         run.verification = {k: chk.as_dict() for k, chk in checks.items()}
         run.timing["verification_s"] = time.monotonic() - t
-        q_start = np.asarray(run.params.driver.sim_initial_joints)
+        q_start, run.trajectory_start = self._start_state(run.params)
         csv_path = Path(tempfile.mkdtemp(prefix="pg_pick_")) / "trajectory.csv"
         run.trajectory_csv = write_trajectory_csv(plan_pick(q_start, run.keyframes, run.params), csv_path)
         ctx.feedback(
             stage="verification", progress=1.0, detail=f"{sum(x.passed for x in checks.values())}/{len(checks)} passed"
         )
+
+    def _start_state(self, params) -> tuple[np.ndarray, str]:
+        """Where the pick starts (rad, controller joint order) and where that came from: the arm's latest
+        /joint_states (the real one's or the simulated one's), else ``driver.sim_initial_joints``."""
+        latest = None
+        for msg, _info in take_queued(self._joint_states):
+            latest = msg
+        vectors = joint_vectors(latest, JOINT_NAMES) if latest is not None else None
+        if vectors is None:
+            return np.asarray(params.driver.sim_initial_joints, dtype=float), "driver.sim_initial_joints"
+        return vectors[0], JOINT_STATES_TOPIC
 
     def stage_execution(self, ctx: GoalContext, run: RunOutcome) -> None:
         t = time.monotonic()

@@ -413,7 +413,7 @@ def test_summary_and_stream_tracking_error(tmp_path):
 
 def test_trajectory_tracking_error(tmp_path):
     """States on a JointTrajectory's spline except for a 0.01 rad offset on one joint during the motion."""
-    from pg_traj.sim_model import TrajectoryPoint, build_trajectory
+    from pg_pick.joint_trajectory import TrajectoryPoint, build_trajectory
 
     path = tmp_path / "traj.mcap"
     enc_js, enc_traj = encoder("sensor_msgs/msg/JointState"), encoder("trajectory_msgs/msg/JointTrajectory")

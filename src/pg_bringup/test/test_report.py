@@ -5,7 +5,7 @@ headless Chromium.
 The record is built here without the stage libraries: a block with a front pocket placed by
 ``make_scene``, three contacts on its faces, a gripper (mount plate + three prongs along the skeleton) in
 the flange frame in millimetres, a straight approach from ``solve_ik``, and the pick timed by
-``pg_traj.timing.plan_pick`` and written with its CSV writer.
+``pg_pick.timing.plan_pick`` and written with its CSV writer.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from pg_core.record import write_record
 from pg_core.robot import default_robot, solve_ik
 from pg_core.scene import make_scene
 from pg_core.transforms import invert, matrix_to_pose, transform_points
-from pg_traj.timing import PHASES, plan_pick, write_trajectory_csv
+from pg_pick.timing import PHASES, plan_pick, write_trajectory_csv
 
 MM = 1000.0
 CHROMIUM_INSTALL = "apt-get update && apt-get install -y chromium"

@@ -10,7 +10,7 @@ import pytest
 
 from pg_core.errors import PgError
 from pg_core.params import DriverParams, Params
-from pg_traj.timing import Limits, plan_pick, read_trajectory_csv, stop_profile, time_pick, write_trajectory_csv
+from pg_pick.timing import Limits, plan_pick, read_trajectory_csv, stop_profile, time_pick, write_trajectory_csv
 
 GRASP = np.array(Params().scene.grasp_joints)
 LIMITS = Limits(np.full(6, math.pi), np.full(6, 5.0), np.full(6, 50.0))

@@ -8,8 +8,8 @@ import pytest
 from pg_core.errors import ErrorCode, PgError
 from pg_core.params import Params
 from pg_core.robot import default_robot
-from pg_traj.lift import check_on_line, joint_spline, lift_path
-from pg_traj.timing import plan_pick
+from pg_pick.lift import check_on_line, joint_spline, lift_path
+from pg_pick.timing import plan_pick
 
 ROBOT = default_robot()
 SCENE = Params().scene

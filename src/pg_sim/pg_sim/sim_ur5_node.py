@@ -42,33 +42,13 @@ from trajectory_msgs.msg import JointTrajectory
 
 from pg_core.params import ParamError
 from pg_core.robot import default_robot
+from pg_pick.joint_trajectory import Verdict
+from pg_pick.ur_interface import JOINT_STATES_TOPIC, STREAM_TOPIC, TRAJECTORY_TOPIC, seconds, trajectory_points
 from pg_ros.node_params import declare_params
-from pg_traj.sim_model import JointStateSample, SimulatedUR5, TrajectoryPoint, Verdict
+from pg_sim.ur5_model import JointStateSample, SimulatedUR5
 
-JOINT_STATES_TOPIC = "/joint_states"
-TRAJECTORY_TOPIC = "/scaled_joint_trajectory_controller/joint_trajectory"
-STREAM_TOPIC = "/forward_position_controller/commands"
 REFUSALS_TOPIC = "~/refusals"
 MAX_CATCH_UP = 5.0  # s: the longest gap between two ticks that is integrated
-
-
-def _seconds(duration) -> float:
-    """``builtin_interfaces/Duration`` or ``Time`` → seconds."""
-    return float(duration.sec) + float(duration.nanosec) * 1e-9
-
-
-def trajectory_points(msg: JointTrajectory) -> list[TrajectoryPoint]:
-    """The message's points as the model's TrajectoryPoint (values in the message's joint order)."""
-    return [
-        TrajectoryPoint(
-            list(p.positions),
-            list(p.velocities),
-            list(p.accelerations),
-            list(p.effort),
-            _seconds(p.time_from_start),
-        )
-        for p in msg.points
-    ]
 
 
 class SimUR5Node(Node):
@@ -107,7 +87,7 @@ class SimUR5Node(Node):
     # --- commands ---------------------------------------------------------------------------------------
 
     def on_trajectory(self, msg: JointTrajectory) -> None:
-        stamp = _seconds(msg.header.stamp)
+        stamp = seconds(msg.header.stamp)
         points = trajectory_points(msg)
         with self._lock:
             if stamp != 0.0:  # ROS time → model time: the model's time is that of the last tick

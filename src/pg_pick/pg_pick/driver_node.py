@@ -11,7 +11,7 @@ driver
    (``START_STATE_MISMATCH``, below);
    it also waits (as long) for the mode's command topic to have a subscriber, the controller, and refuses
    with ``CONTROLLER_INACTIVE`` when none appears (an inactive controller would drop every command);
-2. plans the pick from the measured position at rest with :func:`pg_traj.timing.plan_pick` (approach →
+2. plans the pick from the measured position at rest with :func:`pg_pick.timing.plan_pick` (approach →
    insert → lift → retreat, sampled at ``driver.control_rate``) and refuses a plan that leaves the joint
    limits (``NO_TRAJECTORY``);
 3. sends it in one of two modes:
@@ -37,7 +37,7 @@ trajectory's first point / the first streamed position) the newest joint state m
 ``START_STATE_MISMATCH``.
 
 **Stopping.** A cancel of the goal, a call of ``~/stop`` (``std_srvs/Trigger``) and joint states going stale
-while the arm moves all bring it to a jerk-limited stop (:func:`pg_traj.timing.stop_profile`, the project's
+while the arm moves all bring it to a jerk-limited stop (:func:`pg_pick.timing.stop_profile`, the project's
 limits) from the commanded state: in stream mode the stop's samples are streamed from the last command
 sent, then streaming stops and the controller holds the last position; in trajectory mode a stop trajectory
 replaces the running one. The goal then ends: CANCELED for a cancel or ``~/stop``, ROBOT_STATE_STALE for
@@ -59,7 +59,7 @@ the final position within ``driver.settle_timeout``; ``max_tracking_error``: the
 |commanded − measured| joint position (rad) over the joint states received while the pick ran, each state
 compared at its header stamp with the command in force then (stream: the newest position sent; trajectory:
 the plan interpolated at that time); ``duration``: seconds from the first command to the end. Feedback
-(``phase`` of :data:`pg_traj.timing.PHASES` or ``stopping``, ``progress`` 0…1 within that phase as
+(``phase`` of :data:`pg_pick.timing.PHASES` or ``stopping``, ``progress`` 0…1 within that phase as
 :meth:`TimedTrajectory.progress` defines it, ``elapsed`` s since the goal started) at
 ``driver.feedback_rate``.
 """
@@ -89,17 +89,15 @@ from pg_core.errors import ErrorCode, PgError
 from pg_core.params import DriverParams
 from pg_core.robot import JOINT_NAMES, default_robot
 from pg_msgs.action import ExecutePick
+from pg_pick.timing import Limits, TimedTrajectory, plan_pick, stop_profile
+from pg_pick.ur_interface import JOINT_STATES_TOPIC, STREAM_TOPIC, TRAJECTORY_TOPIC, joint_vectors, stamp_ns
 from pg_ros.convert import error_msg, keyframes_from_msg
 from pg_ros.helper_node import helper_node, take_queued
 from pg_ros.node_params import declare_params
 from pg_ros.stage_server import GoalContext, StageServer, run_node
-from pg_traj.timing import Limits, TimedTrajectory, plan_pick, stop_profile
 
 ACTION = "~/execute_pick"
 STOP_SERVICE = "~/stop"
-JOINT_STATES_TOPIC = "/joint_states"
-TRAJECTORY_TOPIC = "/scaled_joint_trajectory_controller/joint_trajectory"
-STREAM_TOPIC = "/forward_position_controller/commands"
 MODES = ("trajectory", "stream")
 TRAJECTORY_POINT_RATE = 25.0  # Hz: points per second of a sent trajectory (the controller splines between)
 # s: a trajectory's header stamp lies this far ahead, so it starts at a known time. It must cover the time the
@@ -131,14 +129,12 @@ class RobotState:
 def state_from_msg(msg: JointState, received: float, now_ns: int) -> RobotState | None:
     """A JointState mapped by name, or None when it does not name all six joints with positions. A missing
     velocity counts as 0."""
-    index = {name: i for i, name in enumerate(msg.name)}
-    if any(name not in index or index[name] >= len(msg.position) for name in JOINT_NAMES):
+    vectors = joint_vectors(msg, JOINT_NAMES)
+    if vectors is None:
         return None
-    q = np.array([msg.position[index[n]] for n in JOINT_NAMES], dtype=float)
-    has_velocity = all(index[n] < len(msg.velocity) for n in JOINT_NAMES)
-    qd = np.array([msg.velocity[index[n]] for n in JOINT_NAMES], dtype=float) if has_velocity else np.zeros(6)
-    stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-    return RobotState(q, qd, stamp if stamp != 0 else now_ns, received)
+    q, qd = vectors
+    stamp = stamp_ns(msg.header.stamp)
+    return RobotState(q, qd if np.all(np.isfinite(qd)) else np.zeros(6), stamp if stamp != 0 else now_ns, received)
 
 
 def sample_at(traj: TimedTrajectory, tau: float) -> np.ndarray:

@@ -8,7 +8,7 @@ All values are joint space, radians (rad/s, rad/s², rad/s³), times in seconds;
   lines in joint space, so each segment is a ruckig profile with *phase synchronization*: all joints share
   one normalised profile and the arm stays on the line (checked on every sample; a segment ruckig could not
   phase-synchronize is re-timed as a one-parameter path along the line instead).
-- **lift**: the joint path of :mod:`pg_traj.lift` (a Cartesian line), timed as a one-parameter path.
+- **lift**: the joint path of :mod:`pg_pick.lift` (a Cartesian line), timed as a one-parameter path.
 - **retreat**: rest to rest to a retreat configuration (by default back to where the approach started).
 
 Every segment's duration is a whole number of control periods (ruckig's discrete duration), so segment
@@ -31,7 +31,7 @@ from scipy.interpolate import BSpline
 from pg_core.errors import ErrorCode, PgError
 from pg_core.params import DriverParams, Params
 from pg_core.robot import JOINT_NAMES, UR5, default_robot
-from pg_traj.lift import joint_spline, lift_path
+from pg_pick.lift import joint_spline, lift_path
 
 PHASES = ("approach", "insert", "lift", "retreat")  # the phase names, in order (feedback of the pick action)
 LINE_TOLERANCE = 1e-9  # rad: largest allowed deviation of a phase-synchronized segment from its line
@@ -324,7 +324,7 @@ def time_pick(
 
     ``q_start`` (6,) with optional ``qd_start``/``qdd_start``: the robot's current state. ``keyframes``
     (n, 6): first = approach end, last = grasp. ``lift_q`` (M, 6): the lift's joint path at equal steps,
-    starting at the grasp (:func:`pg_traj.lift.lift_path`), or None for no lift. ``q_retreat`` (6,): where
+    starting at the grasp (:func:`pg_pick.lift.lift_path`), or None for no lift. ``q_retreat`` (6,): where
     the retreat ends; None backs up to ``q_start``.
     """
     if not rate > 0:

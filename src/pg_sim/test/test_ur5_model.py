@@ -8,8 +8,9 @@ import pytest
 
 from pg_core.params import DriverParams, Params
 from pg_core.robot import JOINT_NAMES, default_robot
-from pg_traj.sim_model import SimulatedUR5, SplineTrajectory, TrajectoryPoint, validate_joint_trajectory
-from pg_traj.timing import plan_pick
+from pg_pick.joint_trajectory import SplineTrajectory, TrajectoryPoint, validate_joint_trajectory
+from pg_pick.timing import plan_pick
+from pg_sim.ur5_model import SimulatedUR5
 
 ROBOT = default_robot()
 DRIVER = DriverParams()

@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>pg_pick</name>
+  <version>0.1.0</version>
+  <description>The pick on the arm: timing, the vertical lift, the UR driver's interfaces, the joint trajectory controller's model, tracking errors and the driver node.</description>
+  <maintainer email="maintainers@passive-gripper.dev">passive-gripper maintainers</maintainer>
+  <license>BSD-3-Clause</license>
+
+  <exec_depend>pg_core</exec_depend>
+  <exec_depend>pg_msgs</exec_depend>
+  <exec_depend>pg_ros</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

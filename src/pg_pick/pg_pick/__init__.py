@@ -1,0 +1,1 @@
+"""The pick on the arm: timing, lift, the UR driver's interfaces and the driver node."""

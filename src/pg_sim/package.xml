@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>pg_sim</name>
+  <version>0.1.0</version>
+  <description>Simulation: a simulated UR5 behind the UR driver's interfaces (model and node).</description>
+  <maintainer email="maintainers@passive-gripper.dev">passive-gripper maintainers</maintainer>
+  <license>BSD-3-Clause</license>
+
+  <exec_depend>pg_core</exec_depend>
+  <exec_depend>pg_pick</exec_depend>
+  <exec_depend>pg_ros</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

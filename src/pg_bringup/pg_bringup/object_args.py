@@ -16,7 +16,7 @@ from pg_ros.convert import object_spec
 
 
 def add_object_args(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("mesh", help="object mesh file (STL, OBJ, PLY, OFF, GLB)")
+    parser.add_argument("mesh", help="object mesh file (STL, OBJ, PLY, OFF, GLB) or CAD part (STEP: .step, .stp)")
     parser.add_argument(
         "--pose",
         nargs=6,
@@ -24,7 +24,12 @@ def add_object_args(parser: argparse.ArgumentParser) -> None:
         metavar=("X", "Y", "Z", "ROLL", "PITCH", "YAW"),
         help="object pose in the robot base frame (metres, radians); default: on the floor in front of the flange",
     )
-    parser.add_argument("--units", default="auto", choices=["auto", "m", "cm", "mm", "in"], help="unit of the mesh")
+    parser.add_argument(
+        "--units",
+        default="auto",
+        choices=["auto", "m", "cm", "mm", "in"],
+        help="unit of the mesh (not needed for STEP, which declares its own unit: the file's declaration wins)",
+    )
     parser.add_argument("--up", default="z", choices=["z", "y"], help="axis that points up in the file")
     parser.add_argument("--rest-pose", action="store_true", help="put the object in its most stable resting pose")
     parser.add_argument("--down", action="store_true", help="grasp from above (tool axis pointing down)")

@@ -15,9 +15,14 @@ import trimesh
 from pg_core.errors import ErrorCode, PgError
 from pg_core.params import SceneParams
 from pg_core.robot import UR5, default_robot, solve_ik
-from pg_core.transforms import transform_points
+from pg_core.transforms import invert, transform_points
 
 GRAVITY = np.array([0.0, 0.0, -9.81])  # m/s², base frame
+# Farthest (m) the object's bounding box may lie from the flange at the grasp pose. The gripper is one printed
+# part whose fingers bridge that gap as cantilevers: 0.5 m is already beyond the build volume of common
+# printers (0.2-0.35 m a side), and a finger that long in printed plastic bends under the object's weight.
+MAX_REACH = 0.5
+ROTATION_TOLERANCE = 1e-6  # how far from orthonormal (and the last row from [0 0 0 1]) a pose may be
 
 
 @dataclass
@@ -96,8 +101,11 @@ def make_scene(
     source: str = "",
     repairs: tuple[str, ...] = (),
 ) -> Scene:
-    """Place the object (``pose`` = T_base_object, or the default placement) and check the scene."""
+    """Place the object (``pose`` = T_base_object, or the default placement) and check the scene: on the floor,
+    clear of the arm at the grasp pose and within a gripper's reach of the flange."""
     robot = robot or default_robot()
+    if pose is not None:
+        pose = checked_pose(pose)
     q = grasp_configuration(params, down)
     t_flange = robot.fk(q)
     if pose is None:
@@ -126,7 +134,66 @@ def make_scene(
         )
     if not robot.in_limits(q)[0]:
         raise PgError(ErrorCode.UNREACHABLE_POSE, f"grasp joints {np.round(q, 3).tolist()} are outside the UR5 limits")
+    mesh_base = mesh_object.copy().apply_transform(pose)
+    check_clear_of_arm(mesh_base, robot, q)
+    check_within_reach(mesh_base, t_flange[:3, 3])
     return Scene(mesh_object, pose, q, t_flange, params.floor_z, units, source, tuple(repairs))
+
+
+def checked_pose(pose: np.ndarray) -> np.ndarray:
+    """``pose`` as a float 4×4 when it is a finite rigid transform (a rotation and a translation); PgError
+    BAD_POSE otherwise. A scaled or sheared matrix would silently resize the object."""
+    t = np.asarray(pose, dtype=float)
+    if t.shape != (4, 4) or not np.all(np.isfinite(t)):
+        raise PgError(ErrorCode.BAD_POSE, f"the object's pose must be a finite 4×4 matrix, got {t.tolist()}")
+    r = t[:3, :3]
+    rigid = np.allclose(r.T @ r, np.eye(3), atol=ROTATION_TOLERANCE) and np.linalg.det(r) > 0
+    if not rigid or not np.allclose(t[3], [0.0, 0.0, 0.0, 1.0], atol=ROTATION_TOLERANCE):
+        raise PgError(
+            ErrorCode.BAD_POSE,
+            f"the object's pose is not a rigid transform (rotation and translation only): {np.round(t, 6).tolist()}",
+        )
+    return t
+
+
+def check_clear_of_arm(mesh_base: trimesh.Trimesh, robot: UR5, q: np.ndarray) -> None:
+    """PgError ARM_COLLISION when the object (base frame, watertight) and a link of the arm at ``q`` hold each
+    other's vertices: the object placed in the robot's base or around its wrist. Links whose boxes miss the
+    object's are skipped, so this costs nothing for an object in front of the flange; a grazing overlap that
+    holds no vertex is left to the trajectory stage's exact check."""
+    frames = robot.joint_transforms_batch(q)[0]
+    for link in robot.link_meshes:
+        t_base_link = np.eye(4) if link.joint < 0 else frames[link.joint]
+        in_link, in_object = _shared_vertices(mesh_base, link.mesh, t_base_link)
+        if in_link or in_object:
+            raise PgError(
+                ErrorCode.ARM_COLLISION,
+                f"at the grasp pose the object overlaps the UR5's {link.name.removesuffix('_0')} ({in_link} of its "
+                f"vertices lie inside the link, {in_object} of the link's inside it): place it in front of the flange",
+            )
+
+
+def _shared_vertices(mesh_base: trimesh.Trimesh, link: trimesh.Trimesh, t_base_link: np.ndarray) -> tuple[int, int]:
+    """(object vertices inside the link, link vertices inside the object); (0, 0) when their boxes miss."""
+    link_vertices = transform_points(t_base_link, link.vertices)
+    lo, hi = link_vertices.min(axis=0), link_vertices.max(axis=0)
+    if np.any(lo > mesh_base.bounds[1]) or np.any(hi < mesh_base.bounds[0]):
+        return 0, 0
+    near = mesh_base.vertices[np.all((mesh_base.vertices >= lo) & (mesh_base.vertices <= hi), axis=1)]
+    in_link = int(link.contains(transform_points(invert(t_base_link), near)).sum()) if len(near) else 0
+    return in_link, int(mesh_base.contains(link_vertices).sum())
+
+
+def check_within_reach(mesh_base: trimesh.Trimesh, flange_origin: np.ndarray) -> None:
+    """PgError UNREACHABLE_POSE when even the object's bounding box lies more than MAX_REACH from the flange."""
+    lo, hi = mesh_base.bounds
+    gap = float(np.linalg.norm(flange_origin - np.clip(flange_origin, lo, hi)))
+    if gap > MAX_REACH:
+        raise PgError(
+            ErrorCode.UNREACHABLE_POSE,
+            f"the object lies {gap:.3f} m from the flange at the grasp pose, out of a gripper's reach (at most "
+            f"{MAX_REACH} m): place it nearer the flange, or give grasp joints (scene.grasp_joints) that reach it",
+        )
 
 
 def rest_pose(mesh_object: trimesh.Trimesh) -> np.ndarray:

@@ -10,7 +10,7 @@ import numpy as np
 
 from pg_bringup.object_args import add_object_args, cli_params, request_overrides, spec_from_args
 from pg_bringup.ros_client import ClientError, RosClient
-from pg_core.errors import ErrorCode
+from pg_core.errors import ErrorCode, PgError
 from pg_core.params import ParamError
 from pg_core.transforms import matrix_to_pose, transform_points, transform_vectors
 from pg_msgs.srv import GenerateGraspCandidates
@@ -75,7 +75,7 @@ def main(argv: list[str]) -> int:
             object=spec_from_args(args),
             parameters=parameters_msg(request_overrides(args, ("scene", "grasp", "traj", "topopt"))),
         )
-    except (ParamError, ValueError) as exc:
+    except (ParamError, PgError, ValueError) as exc:
         print(f"pg candidates: {exc}", file=sys.stderr)
         return 2
     try:

@@ -29,7 +29,7 @@ from pg_bringup.quick import QUICK_OVERRIDES
 from pg_bringup.ros_client import ClientError, RosClient, default_params_file
 from pg_bringup.signals import Interrupted, ignored_signals, stop_signals
 from pg_bringup.supervisor import Supervisor, SupervisorError
-from pg_core.errors import ErrorCode
+from pg_core.errors import ErrorCode, PgError
 from pg_core.params import ParamError
 from pg_core.record import OutputFolderError, check_output_folder
 from pg_msgs.action import DesignGripper
@@ -63,7 +63,7 @@ def run_design(args: argparse.Namespace) -> int:
         cli_params(args)  # validate the params file and --set before starting anything
         overrides = request_overrides(args, ("scene", "grasp", "traj", "topopt", "driver", "verify"))
         spec = spec_from_args(args)
-    except (ParamError, ValueError) as exc:
+    except (ParamError, PgError, ValueError) as exc:
         print(f"pg design: {exc}", file=sys.stderr)
         return 2
     if args.workers < 1:

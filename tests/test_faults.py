@@ -154,3 +154,22 @@ def minimal_record() -> dict:
         "parameters": {"grasp": {"mu": 0.5}, "traj": {"floor_clearance": 0.05}},
         "timing": {"total_s": 0.0},
     }
+
+
+def test_a_killed_recorder_is_restarted_into_a_new_file_and_its_unfinished_one_is_readable(tmp_path, designs):
+    design = Design(tmp_path / "pallet")
+    designs.append(design)
+    design.wait_for("[trajectory]", timeout=240)
+    design.kill_node("recorder_node")
+    assert design.proc.wait(timeout=600) == 0, design.stderr_path.read_text()[-3000:]
+    record = read_record(tmp_path / "pallet")
+    assert record["success"] is True and "run.mcap" in record["files"]  # the restarted recorder's file
+    logs = tmp_path / "pallet.logs"
+    unfinished = [part for part in logs.glob("session_*.mcap.part") if "_restart" not in part.name]
+    assert len(unfinished) == 1, sorted(p.name for p in logs.iterdir())
+    assert list(logs.glob("session_*_restart1*"))  # the restarted recorder wrote files of its own
+    replay = subprocess.run(
+        [str(ROOT / "pg"), "replay", str(unfinished[0])], capture_output=True, text=True, timeout=120
+    )
+    assert replay.returncode == 0 and "is unfinished" in replay.stdout, replay.stderr
+    assert "/design_gripper/_action/feedback" in replay.stdout  # what the killed recorder had of the run

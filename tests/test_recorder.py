@@ -412,3 +412,14 @@ def test_a_burst_is_recorded_whole_and_in_order(tmp_path):
     assert [m.ros_msg.data for m in read_ros2_messages(str(out))] == sent
     batch = int(re.search(r"largest batch (\d+)", log).group(1))
     assert batch > 1, f"the burst never queued up, so the batched take was not exercised:\n{log}"
+
+
+def test_a_restarted_recorder_never_writes_over_the_file_of_the_one_before(tmp_path):
+    from pg_bringup.recorder_node import free_output
+
+    path = tmp_path / "session.mcap"
+    assert free_output(path) == path
+    (tmp_path / "session.mcap.part").write_bytes(b"killed")
+    assert free_output(path) == tmp_path / "session_restart1.mcap"
+    (tmp_path / "session_restart1.mcap").write_bytes(b"finished")
+    assert free_output(path) == tmp_path / "session_restart2.mcap"

@@ -285,7 +285,7 @@ def _part_of(recording: Path, tmp: Path) -> Path:
 BAD = {
     "missing file": (lambda rec, tmp: ["replay", str(tmp / "nope.mcap")], "no such file"),
     "not an mcap": (lambda rec, tmp: ["replay", str(_text(tmp))], "not an MCAP file"),
-    "a .part file": (lambda rec, tmp: ["replay", str(_part_of(rec, tmp))], "--recover"),
+    "a .part file to publish": (lambda rec, tmp: ["replay", str(_part_of(rec, tmp)), "--publish"], "--recover"),
     "truncated": (lambda rec, tmp: ["replay", str(_truncated(rec, tmp))], "incomplete"),
     "unknown topic": (lambda rec, tmp: ["replay", str(rec), "--publish", "--topics", "/nope"], "/nope not in"),
     "recover a missing file": (
@@ -317,6 +317,15 @@ def test_bad_input_is_one_line_and_an_exit_code(recording, tmp_path, case):
     assert len(lines) == 1 and lines[0].startswith("pg replay: "), out.stderr
     assert needle in lines[0]
     assert "Traceback" not in out.stderr + out.stdout
+
+
+def test_an_unfinished_recording_is_summarized_from_what_it_holds(recording, tmp_path):
+    part = _part_of(recording, tmp_path)
+    before = part.read_bytes()
+    out = pg("replay", str(part))
+    assert out.returncode == 0, out.stderr
+    assert "is unfinished" in out.stdout and "recovered" in out.stdout and "/joint_states" in out.stdout
+    assert part.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == [part.name]
 
 
 def test_recover_then_replay(recording, tmp_path):

@@ -47,6 +47,6 @@ def graph_nodes(workers: int = 2, simulated: bool = True, record: bool = True) -
         nodes.append(NodeSpec("sim_ur5", "pg_sim", "sim_ur5_node"))
     nodes.append(NodeSpec("driver", "pg_pick", "driver_node"))
     if record:
-        nodes.append(NodeSpec("recorder", "pg_bringup", "recorder_node", restart=False))
+        nodes.append(NodeSpec("recorder", "pg_bringup", "recorder_node"))  # a restart writes a new file
     nodes.append(NodeSpec("orchestrator", "pg_bringup", "orchestrator_node"))
     return nodes

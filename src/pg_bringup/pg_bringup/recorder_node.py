@@ -49,7 +49,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
-from pg_bringup.mcap_io import BagWriter, QosProfile, default_share_dirs, split_type
+from pg_bringup.mcap_io import PART_SUFFIX, BagWriter, QosProfile, default_share_dirs, split_type
+from pg_bringup.signals import ignored_signals
 from pg_ros.helper_node import helper_node, take_queued
 
 DEFAULT_TOPICS = (
@@ -157,6 +158,17 @@ def parse_topics(entries: list[str]) -> dict[str, str]:
     return out
 
 
+def free_output(path: Path) -> Path:
+    """``path``, or ``<stem>_restart<n><suffix>`` with the smallest free n when a recording of that name (or
+    its unfinished ``.part``) exists: a recorder restarted after a crash starts cleanly beside the file of
+    the one before, which stays for ``./pg replay`` to read."""
+    candidate, n = path, 0
+    while candidate.exists() or candidate.with_name(candidate.name + PART_SUFFIX).exists():
+        n += 1
+        candidate = path.with_name(f"{path.stem}_restart{n}{path.suffix}")
+    return candidate
+
+
 class RecorderNode(Node):
     """Subscribes and writes; see the module docstring."""
 
@@ -172,7 +184,7 @@ class RecorderNode(Node):
         scan_period = float(self.declare_parameter("scan_period", 0.1).value)
         flush_interval = float(self.declare_parameter("flush_interval", 1.0).value)
         self._lock = threading.Lock()
-        self._output = Path(output).expanduser().resolve()
+        self._output = free_output(Path(output).expanduser().resolve())
         self._writer_args = dict(
             compression=compression,
             flush_interval=flush_interval,
@@ -315,9 +327,10 @@ def main(argv: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        with ignored_signals():  # the supervisor's SIGTERM after its SIGINT must not leave the file unfinished
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     return 0
 
 

@@ -27,6 +27,7 @@ import copy
 import json
 import struct
 import sys
+import tempfile
 import time
 import zlib
 from pathlib import Path
@@ -277,6 +278,17 @@ def recover_file(part: Path, out: Path) -> None:
     print(f"recovered {report.total} messages on {len(report.messages)} topic(s) into {report.path}{how}")
 
 
+def summarize_unfinished(part: Path) -> int:
+    """The summary of what an unfinished recording (a recorder that was killed) holds, recovered into a
+    temporary file; the .part itself is left as it is."""
+    with tempfile.TemporaryDirectory(prefix="pg_replay_") as folder:
+        recovered = Path(folder) / part.name[: -len(PART_SUFFIX)]
+        recover_file(part, recovered)
+        print(f"{part} is unfinished; to keep what it holds: ./pg replay --recover {part} OUT.mcap")
+        print_summary(recovered)
+    return 0
+
+
 def main(argv: list[str]) -> int:
     args = parse(argv)
     try:
@@ -285,6 +297,8 @@ def main(argv: list[str]) -> int:
             if args.file is None:
                 return 0
         path = Path(args.file)
+        if path.name.endswith(PART_SUFFIX) and path.is_file() and not args.publish and args.layout is None:
+            return summarize_unfinished(path)
         check_recording(path)
         types = print_summary(path)
         if args.layout is not None:

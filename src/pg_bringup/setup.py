@@ -8,6 +8,9 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    # The report's page template, stylesheet, scripts and vendored three.js (with its licence) are read
+    # from the installed package.
+    package_data={"pg_bringup.report": ["*.html", "*.css", "*.js", "vendor/*"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

@@ -1,6 +1,7 @@
 """report.html of a design record: self-contained, every section present, pictures that decode and show
-something, PASS/FAIL rows, a failed record that still renders with its error, and the page opened in
-headless Chromium.
+something, PASS/FAIL rows, a failed record that still renders with its error, the page opened in
+headless Chromium, and its interactive 3D view: the data in the page (frames, poses, meshes), the
+vendored three.js, and the view drawn by Chromium with WebGL on SwiftShader at two moments of the pick.
 
 The record is built here without the stage libraries: a block with a front pocket placed by
 ``make_scene``, three contacts on its faces, a gripper (mount plate + three prongs along the skeleton) in
@@ -11,12 +12,16 @@ the flange frame in millimetres, a straight approach from ``solve_ik``, and the 
 from __future__ import annotations
 
 import base64
+import hashlib
+import html
 import io
 import itertools
+import json
 import math
 import re
 import shutil
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -34,6 +39,8 @@ from pg_bringup.report import (
     verification_table,
     write_report,
 )
+from pg_bringup.report.assets import text, three_manifest
+from pg_bringup.report.view3d import MAX_FRAMES, frame_indices, json_for_script, view3d_data
 from pg_core.params import Params
 from pg_core.record import write_record
 from pg_core.robot import default_robot, solve_ik
@@ -43,6 +50,12 @@ from pg_pick.timing import PHASES, plan_pick, write_trajectory_csv
 
 MM = 1000.0
 CHROMIUM_INSTALL = "apt-get update && apt-get install -y chromium"
+REPORT_LIMIT = 3 * 1024 * 1024  # bytes: a record folder is copied around; the page must stay an attachment
+# WebGL without a GPU: ANGLE on SwiftShader, Chromium's software renderer (opted into explicitly).
+WEBGL = ["--headless=new", "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+QUIET = ["--no-sandbox", "--disable-quic", "--no-first-run", "--disable-background-networking"]
+QUIET += ["--disable-component-update", "--disable-sync", "--hide-scrollbars"]
+WINDOW = "--window-size=1280,1600"  # tall enough that the 3D view is in sight without scrolling
 CHECKS = {
     "grasp_stability": {"value": 0.12, "tolerance": 0.0, "unit": "N/N", "passed": True, "detail": "re-checked"},
     "max_penetration": {"value": 0.0003, "tolerance": 0.0005, "unit": "m", "passed": True, "detail": "2000 poses"},
@@ -236,7 +249,9 @@ def test_report_is_self_contained(ok_report):
     assert path.name == REPORT_NAME
     assert not re.search(r"""(?:src|href)\s*=\s*["']?\s*(?:https?|file|ftp):""", page, re.I)
     assert not re.search(r"url\(\s*['\"]?(?:https?|file|//)", page, re.I)
-    assert "<script" not in page.lower() and "<link" not in page.lower()
+    assert "<link" not in page.lower()
+    assert not re.search(r"<script[^>]*\bsrc\s*=", page, re.I), "a script is fetched, not inlined"
+    assert not re.search(r"\bimport\s*\(|\bfetch\s*\(|importmap", page), "a script loads code or data"
     assert not list(path.parent.glob(".report.html*")), "the temporary file of the atomic write is left over"
 
 
@@ -245,6 +260,7 @@ def test_report_has_every_section(ok_report):
     for ident in (
         "summary",
         "verification",
+        "view3d",
         "grasp",
         "gripper",
         "motion",
@@ -349,11 +365,16 @@ def test_phase_spans_tile_the_trajectory(ok_report):
         assert start == end
 
 
-def test_report_opens_in_headless_chromium(ok_report, tmp_path):
-    path, _, _ = ok_report
+def chromium_browser() -> str:
     browser = shutil.which("chromium") or shutil.which("chromium-browser")
     if browser is None:
         pytest.fail(f"chromium is not installed; install it with: {CHROMIUM_INSTALL}")
+    return browser
+
+
+def test_report_opens_in_headless_chromium(ok_report, tmp_path):
+    path, _, _ = ok_report
+    browser = chromium_browser()
     shot = tmp_path / "report.png"
     cmd = [
         browser,
@@ -375,3 +396,178 @@ def test_report_opens_in_headless_chromium(ok_report, tmp_path):
     image = Image.open(shot)
     assert image.size == (1280, 4000)
     assert_not_blank(image, "the screenshot")
+
+
+# --- the 3D view ------------------------------------------------------------------------------------------
+
+
+def page_view3d_data(page: str) -> dict:
+    match = re.search(r'<script type="application/json" id="view3d-data">(.*?)</script>', page, re.S)
+    assert match, "the page holds no 3D view data"
+    return json.loads(match.group(1))
+
+
+def floats(encoded: str) -> np.ndarray:
+    return np.frombuffer(base64.b64decode(encoded), dtype="<f4").astype(float)
+
+
+def matrices(column_major: np.ndarray) -> np.ndarray:
+    """(n·16,) column-major values → (n, 4, 4)."""
+    return column_major.reshape(-1, 4, 4).transpose(0, 2, 1)
+
+
+def grasp_time(view) -> float:
+    t, phases, _, _ = view.trajectory
+    return next(end for name, _, end in phase_spans(t, phases) if name == "insert")
+
+
+def test_report_size_is_within_its_budget(ok_report):
+    path, page, _ = ok_report
+    size = path.stat().st_size
+    assert size < REPORT_LIMIT, f"report.html is {size / 2**20:.2f} MiB, over {REPORT_LIMIT / 2**20:.0f} MiB"
+    assert page.count(f"/* three.js {three_manifest()['package'].split('@')[1]} ") == 1  # inlined once
+
+
+def test_view3d_data_is_bounded_for_dense_meshes(ok_report):
+    """A topology-optimized gripper and a scanned object have far more faces than the test's; decimation
+    keeps the page's 3D data to a fixed budget whatever they hold."""
+    path, _, _ = ok_report
+    view = load_view(path.parent)
+    dense = trimesh.creation.icosphere(subdivisions=6, radius=40.0)  # 81920 faces
+    view.gripper = dense.copy().apply_translation([0.0, 0.0, 60.0])
+    view.object_mesh = dense.copy().apply_translation(view.object_mesh.centroid)
+    size = len(json_for_script(view3d_data(view)).encode())
+    assert size < 700 * 1024, f"the 3D data is {size / 1024:.0f} KiB"
+
+
+def test_frame_indices_spread_evenly_with_both_ends():
+    idx = frame_indices(1000, 300)
+    assert len(idx) == 300 and idx[0] == 0 and idx[-1] == 999
+    assert set(np.diff(idx)) <= {3, 4}
+    assert frame_indices(5, 300).tolist() == [0, 1, 2, 3, 4]
+
+
+def test_view3d_frames_are_the_trajectory_through_forward_kinematics(ok_report):
+    path, page, _ = ok_report
+    frames = page_view3d_data(page)["frames"]
+    view = load_view(path.parent)
+    t, phases, q, _ = view.trajectory
+    idx = frame_indices(len(t))
+    assert len(t) > MAX_FRAMES >= len(frames["t"]) == len(idx)  # the test's pick is decimated
+    np.testing.assert_allclose(frames["t"], t[idx], atol=1e-4)
+    assert frames["t"][0] == 0.0 and frames["t"][-1] == pytest.approx(t[-1])
+    expected = np.array([default_robot().fk(q[k]) for k in idx])
+    expected[:, :3, 3] *= MM
+    np.testing.assert_allclose(matrices(floats(frames["tool0"])), expected, atol=1e-3)  # mm; rotations
+    assert [frames["phases"][i] for i in frames["phase"]] == [phases[k] for k in idx]
+    assert frames["object"] is None  # the object stays at object.pose_in_base until a simulation moves it
+    step = np.diff(t[idx]).max()
+    assert abs(frames["t"][frames["initial"]] - grasp_time(view)) <= step / 2 + 1e-9  # opens at the grasp
+
+
+def test_view3d_meshes_and_contacts_are_in_their_frames(ok_report):
+    path, page, _ = ok_report
+    data = page_view3d_data(page)
+    view = load_view(path.parent)
+    meshes = {m["name"]: m for m in data["meshes"]}
+    assert set(meshes) == {"object", "gripper", "pads", "cone 1", "cone 2", "cone 3"}
+    for m in meshes.values():
+        vertices = floats(m["positions"]).reshape(-1, 3)
+        faces = np.frombuffer(base64.b64decode(m["indices"]), dtype=f"<u{m['index_bytes']}").reshape(-1, 3)
+        assert len(faces) and faces.max() < len(vertices), m["name"]
+    base_object = matrices(np.array(data["object_pose"]))[0]
+    local = floats(meshes["object"]["positions"]).reshape(-1, 3)
+    in_base = local @ base_object[:3, :3].T + base_object[:3, 3]
+    np.testing.assert_allclose([in_base.min(axis=0), in_base.max(axis=0)], view.object_mesh.bounds, atol=0.01)
+    lo, hi = np.array(view.record["gripper"]["bbox_mm"])  # tool0, mm: the decimated gripper lies inside
+    gripper = floats(meshes["gripper"]["positions"]).reshape(-1, 3)
+    assert np.all(gripper >= lo - 1e-3) and np.all(gripper <= hi + 1e-3)
+    contacts = np.array([c["position"] for c in data["contacts"]])
+    np.testing.assert_allclose(contacts @ base_object[:3, :3].T + base_object[:3, 3], view.contacts()[0], atol=0.01)
+
+
+def test_vendored_three_is_what_its_manifest_says():
+    from importlib import resources
+
+    vendor = resources.files("pg_bringup.report").joinpath("vendor")
+    manifest = three_manifest()
+    assert manifest["package"] == "three@0.187.0" and manifest["global"] == "THREE"
+    bundle = vendor.joinpath(manifest["bundle"]).read_bytes()
+    assert hashlib.sha256(bundle).hexdigest() == manifest["bundle_sha256"], "the bundle was changed by hand"
+    licence = vendor.joinpath("three.LICENSE").read_text()
+    assert "The MIT License" in licence and "three.js authors" in licence
+
+
+def test_viewer_uses_only_what_the_bundle_exports():
+    used = set(re.findall(r"\bTHREE\.([A-Za-z_]\w*)", text("viewer.js")))
+    exported = set(three_manifest()["exports"])
+    assert used and used <= exported, f"re-run tools/vendor_three.py with these added: {sorted(used - exported)}"
+
+
+def test_package_data_goes_into_a_build(tmp_path):
+    """A copying install (colcon without --symlink-install, as in the Docker image) carries the report's
+    template, stylesheet, scripts and vendored three.js."""
+    package = Path(__file__).resolve().parents[1]
+    copy = tmp_path / "pg_bringup"
+    shutil.copytree(package, copy, ignore=shutil.ignore_patterns("__pycache__", "*.egg-info", "build"))
+    cmd = [sys.executable, "setup.py", "-q", "build", "--build-base", str(tmp_path / "build")]
+    done = subprocess.run(cmd, cwd=copy, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    source = package / "pg_bringup" / "report"
+    built = tmp_path / "build" / "lib" / "pg_bringup" / "report"
+    want = {p.relative_to(source) for p in source.rglob("*") if p.is_file() and "__pycache__" not in p.parts}
+    got = {p.relative_to(built) for p in built.rglob("*") if p.is_file()}
+    assert want <= got, f"not in the build: {sorted(map(str, want - got))}"
+
+
+def run_chromium(tmp_path: Path, url: str, *args: str) -> subprocess.CompletedProcess:
+    """Headless Chromium with WebGL on SwiftShader, one page, one action (``--dump-dom``, ``--screenshot``)."""
+    cmd = [chromium_browser(), *WEBGL, *QUIET, f"--user-data-dir={tmp_path / 'profile'}", WINDOW, *args, url]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+
+
+def view_state(tmp_path: Path, url: str) -> tuple[dict[str, str], str]:
+    """The attributes of #view3d-root and the text of #errors after the page's scripts ran."""
+    done = run_chromium(tmp_path, url, "--dump-dom")
+    root = re.search(r'<div class="view3d" id="view3d-root"([^>]*)>', done.stdout)
+    errors = re.search(r'<pre id="errors"[^>]*>(.*?)</pre>', done.stdout, re.S)
+    assert root and errors, f"no 3D view in the DOM (exit {done.returncode}): {done.stderr[-2000:]}"
+    return dict(re.findall(r'([\w-]+)="([^"]*)"', root.group(1))), errors.group(1)
+
+
+def canvas_shot(tmp_path: Path, url: str, rect: list[int], name: str) -> np.ndarray:
+    """The canvas region (left, top, width, height in px) of a screenshot of ``url``, RGB."""
+    shot = tmp_path / f"{name}.png"
+    done = run_chromium(tmp_path, url, f"--screenshot={shot}")
+    assert shot.is_file(), f"no screenshot (exit {done.returncode}): {done.stderr[-2000:]}"
+    x, y, w, h = rect
+    return np.asarray(Image.open(shot).convert("RGB"), dtype=int)[y : y + h, x : x + w]
+
+
+def test_3d_view_draws_and_plays_in_headless_chromium(ok_report, tmp_path):
+    """The view draws (WebGL on SwiftShader), the fragment #t=SECONDS (what the slider sets) moves the
+    gripper, the same moment gives the same picture, and no script reports an error."""
+    path, _, _ = ok_report
+    url = path.as_uri()
+    attrs, errors = view_state(tmp_path, f"{url}#t=0")
+    assert errors == "", html.unescape(errors)
+    assert attrs["data-state"] == "ready" and attrs["data-frame"] == "0", attrs
+    rect = [int(v) for v in attrs["data-canvas-rect"].split(",")]
+    assert rect[2] > 600 and rect[3] > 400 and rect[0] >= 0 and rect[1] >= 0, rect
+    start = canvas_shot(tmp_path, f"{url}#t=0", rect, "start")
+    at_grasp = canvas_shot(tmp_path, f"{url}#t={grasp_time(load_view(path.parent)):.3f}", rect, "grasp")
+    again = canvas_shot(tmp_path, f"{url}#t=0", rect, "again")
+    drawn = np.abs(start - [0xF6, 0xF7, 0xF9]).sum(axis=-1) > 30  # off the view's background colour
+    assert drawn.mean() > 0.02, f"the 3D view looks blank ({100 * drawn.mean():.2f} % drawn)"
+    moved = np.abs(start - at_grasp).sum(axis=-1) > 30
+    assert moved.mean() > 0.005, f"the gripper did not move ({100 * moved.mean():.2f} % of the canvas changed)"
+    assert np.array_equal(start, again), "the same moment gave a different picture"
+
+
+def test_3d_view_shows_script_errors(ok_report, tmp_path):
+    """The error check above can fail: a page whose viewer breaks lists the error in #errors."""
+    _, page, _ = ok_report
+    broken = tmp_path / "broken.html"
+    broken.write_text(page.replace("new THREE.WebGLRenderer(", "new THREE.NoSuchRenderer(", 1))
+    attrs, errors = view_state(tmp_path, broken.as_uri())
+    assert "NoSuchRenderer" in html.unescape(errors) and attrs["data-state"] == "loading"

@@ -4,7 +4,6 @@ another worker and redoes a lost grasp or topology request once; the design then
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -82,34 +81,44 @@ def designs():
         design.stop()
 
 
-def test_a_killed_trajectory_worker_and_topology_server_do_not_end_the_design(tmp_path, designs):
-    design = Design(tmp_path / "pallet", "--set", "traj.successes=2")
+SLOWER_CANDIDATES = ["--set", "grasp.min_stable=2000", "--set", "grasp.max_draws=2000000"]  # ~10 s, to be hit
+
+
+def test_stage_nodes_killed_mid_design_do_not_end_it(tmp_path, designs):
+    """One design, four faults: pg_grasp during the candidates, /traj_0 and the recorder during the
+    trajectory stage, pg_topopt during topology."""
+    design = Design(tmp_path / "pallet", "--set", "traj.successes=2", *SLOWER_CANDIDATES)
     designs.append(design)
-    design.wait_for("[trajectory]", timeout=240)
-    time.sleep(2.0)  # both workers hold a candidate by now
+    design.wait_for("[candidates]", timeout=240)
+    time.sleep(2.0)  # the request is in (the feedback comes just before it is sent)
+    design.kill_node("grasp_node")
+    design.wait_for("asking for candidates once more", timeout=60, where="orchestrator")
+    design.wait_for("[trajectory]", timeout=240)  # both workers hold a candidate from the first look on
     design.kill_node("__ns:=/traj_0")
+    design.kill_node("recorder_node")
     design.wait_for("[topology]", timeout=400)
     time.sleep(1.0)
     design.kill_node("topopt_node")
     assert design.proc.wait(timeout=600) == 0, design.stderr_path.read_text()[-3000:]
-    record = json.loads((tmp_path / "pallet" / "design.json").read_text())
+    record = read_record(tmp_path / "pallet")
     assert record["success"] is True
     assert record["counts"]["trajectory_jobs_lost"] >= 1
     assert record["counts"]["topology_tried"] == 2  # the lost run and the one redone
     orchestrator = design.log("orchestrator")
+    assert "/pg_grasp died or was restarted while it held the request: asking for candidates once more" in orchestrator
     assert "/traj_0/pg_traj was lost while on rank" in orchestrator
     assert "/pg_topopt died or was restarted while it held the request: running topology once more" in orchestrator
-
-
-def test_a_killed_grasp_server_is_asked_once_more(tmp_path, designs):
-    design = Design(tmp_path / "pallet")
-    designs.append(design)
-    design.wait_for("[candidates]", timeout=240)
-    design.kill_node("grasp_node")
-    design.wait_for("asking for candidates once more", timeout=60, where="orchestrator")
-    design.wait_for("[trajectory]", timeout=240)  # the second request was answered
-    design.stop()
-    assert design.proc.returncode == 143
+    # The recorder came back in a new file; the killed one's unfinished file is readable.
+    assert "run.mcap" in record["files"]
+    logs = tmp_path / "pallet.logs"
+    unfinished = [part for part in logs.glob("session_*.mcap.part") if "_restart" not in part.name]
+    assert len(unfinished) == 1, sorted(path.name for path in logs.iterdir())
+    assert list(logs.glob("session_*_restart1*"))
+    replay = subprocess.run(
+        [str(ROOT / "pg"), "replay", str(unfinished[0])], capture_output=True, text=True, timeout=120
+    )
+    assert replay.returncode == 0 and "is unfinished" in replay.stdout, replay.stderr
+    assert "/design_gripper/_action/feedback" in replay.stdout  # what the killed recorder had of the run
 
 
 def test_a_killed_orchestrator_ends_the_cli_and_keeps_the_earlier_record(tmp_path, designs):
@@ -154,22 +163,3 @@ def minimal_record() -> dict:
         "parameters": {"grasp": {"mu": 0.5}, "traj": {"floor_clearance": 0.05}},
         "timing": {"total_s": 0.0},
     }
-
-
-def test_a_killed_recorder_is_restarted_into_a_new_file_and_its_unfinished_one_is_readable(tmp_path, designs):
-    design = Design(tmp_path / "pallet")
-    designs.append(design)
-    design.wait_for("[trajectory]", timeout=240)
-    design.kill_node("recorder_node")
-    assert design.proc.wait(timeout=600) == 0, design.stderr_path.read_text()[-3000:]
-    record = read_record(tmp_path / "pallet")
-    assert record["success"] is True and "run.mcap" in record["files"]  # the restarted recorder's file
-    logs = tmp_path / "pallet.logs"
-    unfinished = [part for part in logs.glob("session_*.mcap.part") if "_restart" not in part.name]
-    assert len(unfinished) == 1, sorted(p.name for p in logs.iterdir())
-    assert list(logs.glob("session_*_restart1*"))  # the restarted recorder wrote files of its own
-    replay = subprocess.run(
-        [str(ROOT / "pg"), "replay", str(unfinished[0])], capture_output=True, text=True, timeout=120
-    )
-    assert replay.returncode == 0 and "is unfinished" in replay.stdout, replay.stderr
-    assert "/design_gripper/_action/feedback" in replay.stdout  # what the killed recorder had of the run

@@ -89,7 +89,7 @@ def run_design(args: argparse.Namespace) -> int:
                 if not started:
                     claim_graph(args, out, client, lock, deadline, started)
                 try:
-                    code = send(client, goal, deadline - time.monotonic(), NodeWatch(ros.node, "orchestrator"))
+                    code = send(client, goal, args.timeout, NodeWatch(ros.node, "orchestrator"))
                     break
                 except BusyError:
                     if time.monotonic() > deadline:

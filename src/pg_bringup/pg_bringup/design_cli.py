@@ -202,26 +202,28 @@ def send(client: LockedActionClient, goal, timeout: float, orchestrator: NodeWat
     said: dict[str, float] = {}
 
     def on_feedback(msg) -> None:
-        fb = msg.feedback
+        feedback = msg.feedback
         if not tty:  # a log, not a terminal: one line per stage and at most one every 5 s
-            if fb.stage not in said or time.monotonic() - said[fb.stage] > 5.0:
-                said[fb.stage] = time.monotonic()
-                print(f"[{fb.stage}] {100 * fb.progress:3.0f}% {fb.detail}", file=sys.stderr, flush=True)
+            if feedback.stage not in said or time.monotonic() - said[feedback.stage] > 5.0:
+                said[feedback.stage] = time.monotonic()
+                print(
+                    f"[{feedback.stage}] {100 * feedback.progress:3.0f}% {feedback.detail}", file=sys.stderr, flush=True
+                )
             return
         for name, bar in bars.items():
-            if name != fb.stage and bar.n < 100 and STAGES.index(name) < STAGES.index(fb.stage):
+            if name != feedback.stage and bar.n < 100 and STAGES.index(name) < STAGES.index(feedback.stage):
                 bar.update(100 - bar.n)
-        bar = bars.get(fb.stage)
+        bar = bars.get(feedback.stage)
         if bar is None:
-            bar = bars[fb.stage] = tqdm(
+            bar = bars[feedback.stage] = tqdm(
                 total=100,
-                desc=f"{fb.stage:<12}",
+                desc=f"{feedback.stage:<12}",
                 position=len(bars),
                 file=sys.stderr,
                 bar_format="{desc} {bar} {percentage:3.0f}% {elapsed} {postfix}",
             )
-        bar.update(max(0, round(100 * fb.progress) - bar.n))
-        bar.set_postfix_str(fb.detail[:70])
+        bar.update(max(0, round(100 * feedback.progress) - bar.n))
+        bar.set_postfix_str(feedback.detail[:70])
 
     deadline = time.monotonic() + timeout
     handle = None

@@ -276,11 +276,11 @@ class Orchestrator(Node):
 
         def progress(outcome, running: int, queued: int) -> None:
             done = outcome.finished
-            fb = [f"rank {r}: {m.evaluations} evals, cost {m.best.total:.3g}" for r, m in sorted(last.items())][-2:]
+            latest = [f"rank {r}: {m.evaluations} evals, cost {m.best.total:.3g}" for r, m in sorted(last.items())]
             ctx.feedback(
                 stage="trajectory",
                 progress=len(done) / max(1, min(len(cands), len(done) + running + queued)),
-                detail=f"{len(done)} tried, {sum(r.success for _, r in done)} succeeded; " + "; ".join(fb),
+                detail=f"{len(done)} tried, {sum(r.success for _, r in done)} succeeded; " + "; ".join(latest[-2:]),
             )
 
         try:
@@ -344,7 +344,7 @@ class Orchestrator(Node):
         iterations = max(1, run.params.topopt.iterations)
         history = run.history["topology"] = []
 
-        def fb(msg):
+        def on_feedback(msg):
             f = msg.feedback
             history.append([f.iteration, f.compliance, f.volume_fraction, f.change])
             ctx.feedback(
@@ -354,7 +354,7 @@ class Orchestrator(Node):
             )
 
         watch = NodeWatch(self, "pg_topopt")
-        handle = self._send(self.topopt, g, ctx, fb)
+        handle = self._send(self.topopt, g, ctx, on_feedback)
         if not handle.accepted:
             raise PgError(ErrorCode.INTERNAL, "pg_topopt is busy with another goal")
         res = self._wait(handle.get_result_async(), ctx, on_cancel=handle.cancel_goal_async, watch=watch).result
@@ -405,12 +405,12 @@ class Orchestrator(Node):
         t = time.monotonic()
         self._need(self.driver, "the driver's execute_pick action")
 
-        def fb(msg):
+        def on_feedback(msg):
             ctx.feedback(stage="execution", progress=msg.feedback.progress, detail=msg.feedback.phase)
 
         g = ExecutePick.Goal(keyframes=keyframes_msg(run.keyframes), mode="")
         watch = NodeWatch(self, "driver")
-        handle = self._send(self.driver, g, ctx, fb)
+        handle = self._send(self.driver, g, ctx, on_feedback)
         try:
             res = self._wait(handle.get_result_async(), ctx, on_cancel=handle.cancel_goal_async, watch=watch).result
         except NodeLostError as exc:  # never redone on its own: the arm stopped somewhere mid-pick

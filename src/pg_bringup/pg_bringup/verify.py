@@ -1,4 +1,4 @@
-"""Independent verification of a finished design (issue 7 point 5).
+"""Independent verification of a finished design.
 
 Nothing here reuses the optimizers' own bookkeeping (no offset surface, no geodesics, no voxel grids):
 the final gripper MESH is moved along a dense sampling of the joint-space trajectory (linear between

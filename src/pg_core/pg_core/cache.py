@@ -28,7 +28,7 @@ def cache_dir() -> Path:
 
 def sources_key(packages: tuple[str, ...] = PACKAGES) -> str:
     """Hash of the package modules that import numba (their names and contents)."""
-    h = hashlib.sha256()
+    digest = hashlib.sha256()
     for name in packages:
         spec = importlib.util.find_spec(name)
         if spec is None or not spec.submodule_search_locations:
@@ -37,9 +37,9 @@ def sources_key(packages: tuple[str, ...] = PACKAGES) -> str:
             for path in sorted(Path(folder).glob("*.py")):
                 text = path.read_bytes()
                 if _IMPORTS_NUMBA.search(text):
-                    h.update(f"{name}/{path.name}\0".encode())
-                    h.update(text)
-    return h.hexdigest()[:16]
+                    digest.update(f"{name}/{path.name}\0".encode())
+                    digest.update(text)
+    return digest.hexdigest()[:16]
 
 
 def configure_numba() -> Path:

@@ -376,10 +376,10 @@ def _check_extent(size_m: float, min_extent: float, max_extent: float, units: st
 
 def mesh_hash(mesh: trimesh.Trimesh) -> str:
     """SHA-256 of the vertex and face arrays: a cache key for per-object precomputation."""
-    h = hashlib.sha256()
-    h.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
-    h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
-    return h.hexdigest()
+    digest = hashlib.sha256()
+    digest.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
+    digest.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
+    return digest.hexdigest()
 
 
 def up_axis_rotation(up: str) -> np.ndarray:

@@ -225,10 +225,10 @@ class PickRun:
     mode: str
     t0: float = 0.0  # monotonic time of the plan's t = 0
     t0_ns: int = 0  # the same instant in ROS time
-    k: int = 0  # last plan sample streamed
+    plan_sample: int = 0  # last plan sample streamed
     stop: TimedTrajectory | None = None
     stop_t0: float = 0.0  # monotonic time of the stop's t = 0
-    j: int = 0  # last stop sample streamed
+    stop_sample: int = 0  # last stop sample streamed
     end: float = math.inf  # monotonic time the last command is due (trajectory mode)
     end_ns: int = 0  # ROS time the last command is due or was sent
     stop_code: ErrorCode | None = None
@@ -494,7 +494,7 @@ class DriverNode(Node):
             ctx.feedback(phase="stopping", progress=float(progress), elapsed=ctx.elapsed())
             return
         if run.mode == "stream":
-            k = run.k  # the last sample sent (the stream holds at rest points, so time is no index)
+            k = run.plan_sample  # the last sample sent (the stream holds at rest points, so time is no index)
         else:
             k = min(max(round((now - run.t0) * run.plan.rate), 0), len(run.plan.t) - 1)
         ctx.feedback(phase=run.plan.phase_of(k), progress=run.plan.progress(k), elapsed=ctx.elapsed())
@@ -597,18 +597,21 @@ class DriverNode(Node):
         plan = run.plan
         with run.lock:
             if run.stop is None and run.stop_code is not None:
-                k = run.k  # the stop starts from the last position sent, with its velocity and acceleration
+                k = run.plan_sample  # the stop starts from the last position sent, with its velocity and acceleration
                 run.stop = stop_profile(plan.q[k], plan.qd[k], plan.qdd[k], self.limits, plan.rate, plan.joint_names)
-                run.stop_t0, run.j = now - 1.0 / plan.rate, 0  # sample 0 (= plan sample k) went out a tick ago
+                run.stop_t0, run.stop_sample = (
+                    now - 1.0 / plan.rate,
+                    0,
+                )  # sample 0 (= plan sample k) went out a tick ago
                 self.get_logger().warn(f"stopping ({run.stop_message}) in {run.stop.duration:.2f} s")
             if run.stop is not None:
-                run.j = min(run.j + 1, len(run.stop.t) - 1)
-                q, run.commands_done = run.stop.q[run.j], run.j == len(run.stop.t) - 1
+                run.stop_sample = min(run.stop_sample + 1, len(run.stop.t) - 1)
+                q, run.commands_done = run.stop.q[run.stop_sample], run.stop_sample == len(run.stop.t) - 1
             elif self.holding(run, now):
-                q = plan.q[run.k]
+                q = plan.q[run.plan_sample]
             else:
-                run.k = min(run.k + 1, len(plan.t) - 1)
-                q, run.commands_done = plan.q[run.k], run.k == len(plan.t) - 1
+                run.plan_sample = min(run.plan_sample + 1, len(plan.t) - 1)
+                q, run.commands_done = plan.q[run.plan_sample], run.plan_sample == len(plan.t) - 1
         self.publish_position(run, q)
         if run.commands_done:
             run.end_ns = self.now_ns()
@@ -619,10 +622,10 @@ class DriverNode(Node):
         there, e.g. start the lift before the insert reached the grasp. Longer than
         ``driver.settle_timeout`` stops the pick (PICK_NOT_SETTLED)."""
         plan, d = run.plan, self.params.driver
-        if run.k == 0 or run.k >= len(plan.t) - 1 or run.k not in run.rest_points:
+        if run.plan_sample == 0 or run.plan_sample >= len(plan.t) - 1 or run.plan_sample not in run.rest_points:
             return False
         state = self.latest_state()
-        gap = math.inf if state is None else float(np.max(np.abs(state.q - plan.q[run.k])))
+        gap = math.inf if state is None else float(np.max(np.abs(state.q - plan.q[run.plan_sample])))
         if gap <= d.goal_tolerance:
             run.hold_since = None
             return False
@@ -631,7 +634,8 @@ class DriverNode(Node):
         elif now - run.hold_since > d.settle_timeout:
             run.request_stop(
                 ErrorCode.PICK_NOT_SETTLED,
-                f"the arm did not reach the {plan.phase_of(run.k)} rest point at t = {plan.t[run.k]:.3f} s within "
+                f"the arm did not reach the {plan.phase_of(run.plan_sample)} rest point at "
+                f"t = {plan.t[run.plan_sample]:.3f} s within "
                 f"{d.settle_timeout:g} s ({gap:.4f} rad away)",
             )
         return True

@@ -182,7 +182,7 @@ def design_gripper(
 
 
 def _design(scene, contacts, normals, contact_forces, keyframes, skeleton, params, out_dir, progress, should_stop):
-    tp = params.topopt
+    topopt = params.topopt
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
     contacts, normals, contact_forces, keyframes, skeleton = _validate(
@@ -198,47 +198,50 @@ def _design(scene, contacts, normals, contact_forces, keyframes, skeleton, param
             f"the last keyframe puts the flange {gap * 1000:.1f} mm and {np.degrees(turn):.2f}° away from the scene's "
             "grasp pose",
         )
-    spec_m = mount.MountSpec.from_params(tp)
+    spec_m = mount.MountSpec.from_params(topopt)
     T_flange_base = invert(scene.T_base_flange)
     contacts_f = transform_points(T_flange_base, contacts)
     # The object pushes on the gripper with the opposite of the force the gripper exerts on it.
-    loads_f = -transform_vectors(T_flange_base, contact_forces) * tp.object_mass * GRAVITY
-    grid = design_box(skeleton, contacts_f, spec_m, tp.margin, tp.voxel)
+    loads_f = -transform_vectors(T_flange_base, contact_forces) * topopt.object_mass * GRAVITY
+    grid = design_box(skeleton, contacts_f, spec_m, topopt.margin, topopt.voxel)
     need = memory_estimate(grid.shape)
-    if need > tp.memory_budget:
+    if need > topopt.memory_budget:
         raise PgError(
             ErrorCode.DOMAIN_TOO_LARGE,
-            f"design box {grid.shape[0]}×{grid.shape[1]}×{grid.shape[2]} voxels of {tp.voxel * 1000:g} mm needs about "
-            f"{need / 1e9:.2f} GB, over the memory budget of {tp.memory_budget / 1e9:.2f} GB",
+            f"design box {grid.shape[0]}×{grid.shape[1]}×{grid.shape[2]} voxels of {topopt.voxel * 1000:g} mm "
+            "needs about "
+            f"{need / 1e9:.2f} GB, over the memory budget of {topopt.memory_budget / 1e9:.2f} GB",
         )
 
     # Swept volume: samples close enough for the voxels (half a voxel) and for the exact cut (2× tolerance).
     t = time.perf_counter()
     hull = scene.mesh.convex_hull.vertices
-    step = min(tp.voxel / 2, max(2 * tp.swept_tolerance, 1e-4))
+    step = min(topopt.voxel / 2, max(2 * topopt.swept_tolerance, 1e-4))
     traj = swept.sample_trajectory(keyframes, hull, step, robot)
     T_fo = traj.T_flange_object(scene.T_base_object)
     # The grid reaches as far as any later "near the object" test looks (refine: 2 voxels + the pads).
-    sdf = swept.object_sdf(scene.mesh_object, min(tp.voxel / 2, 0.001), pad=3 * tp.voxel + tp.contact_sphere_radius)
+    sdf = swept.object_sdf(
+        scene.mesh_object, min(topopt.voxel / 2, 0.001), pad=3 * topopt.voxel + topopt.contact_sphere_radius
+    )
     void = (
         swept.object_swept(grid, sdf, T_fo)
         | swept.floor_swept(grid, traj.T_base_flange, scene.floor_z)
         | swept.behind_flange(grid)
-        | mount.clearance_mask(grid.centres(), spec_m, grow=tp.voxel / 2)
+        | mount.clearance_mask(grid.centres(), spec_m, grow=topopt.voxel / 2)
     )
-    domain = build_domain(grid, void, skeleton, contacts_f, loads_f, spec_m, tp.skeleton_radius)
+    domain = build_domain(grid, void, skeleton, contacts_f, loads_f, spec_m, topopt.skeleton_radius)
     timings["swept"] = time.perf_counter() - t
 
     t = time.perf_counter()
     try:
-        res = simp.optimize(domain, simp.SimpSettings.from_params(tp), progress, should_stop)
+        res = simp.optimize(domain, simp.SimpSettings.from_params(topopt), progress, should_stop)
     except ValueError as exc:
         raise PgError(ErrorCode.TOPOLOGY_FAILED, f"topology optimisation failed: {exc}") from exc
     timings["simp"] = time.perf_counter() - t
     out = GripperResult(
         mesh=None,
         pads=None,
-        voxel=tp.voxel,
+        voxel=topopt.voxel,
         grid_shape=grid.shape,
         dofs=res.stages[-1][1] if res.stages else 0,
         iterations=res.iterations,
@@ -259,16 +262,22 @@ def _design(scene, contacts, normals, contact_forces, keyframes, skeleton, param
     t = time.perf_counter()
     try:
         ref = refine.refine(
-            res.density, grid.origin, grid.voxel, contacts_f, tp.contact_sphere_radius, skeleton, tp.skeleton_radius,
+            res.density,
+            grid.origin,
+            grid.voxel,
+            contacts_f,
+            topopt.contact_sphere_radius,
+            skeleton,
+            topopt.skeleton_radius,
             spec_m, scene.mesh_object,
-            sdf, T_fo, traj.T_base_flange, scene.floor_z, tp.swept_tolerance,
+            sdf, T_fo, traj.T_base_flange, scene.floor_z, topopt.swept_tolerance,
         )  # fmt: skip
     except ValueError as exc:
         raise PgError(ErrorCode.TOPOLOGY_FAILED, f"refinement failed: {exc}") from exc
     if ref.body.is_empty():
         raise PgError(ErrorCode.TOPOLOGY_FAILED, "the refined body is empty")
     body = refine.to_trimesh(ref.body)
-    spheres = refine.contact_spheres(contacts_f, tp.contact_sphere_radius)
+    spheres = refine.contact_spheres(contacts_f, topopt.contact_sphere_radius)
     pads = refine.to_trimesh(ref.body ^ spheres)
     rest = refine.to_trimesh(ref.body - spheres)
     timings["refine"] = time.perf_counter() - t
@@ -280,7 +289,7 @@ def _design(scene, contacts, normals, contact_forces, keyframes, skeleton, param
         "pads_stl": export.write_stl_mm(pads, out_dir / "gripper_pads.stl", "contact pads"),
         "3mf": export.write_3mf_mm(rest, pads, out_dir / "gripper.3mf"),
     }
-    props = export.mass_properties(body, tp.density)
+    props = export.mass_properties(body, topopt.density)
     out.mesh, out.pads = body, pads
     out.mass_kg, out.volume_m3, out.bbox = props.mass_kg, props.volume_m3, props.bbox
     timings["export"] = time.perf_counter() - t
@@ -291,7 +300,7 @@ def _design(scene, contacts, normals, contact_forces, keyframes, skeleton, param
     T_check = check_traj.T_flange_object(scene.T_base_object)
     near = refine.near_samples(np.asarray(body.vertices), sdf, T_check, 2 * sdf.spacing)
     out.checks = export.check_design(
-        body, contacts_f, scene.mesh_object, sdf, T_check[near], tp.swept_tolerance, spec_m
+        body, contacts_f, scene.mesh_object, sdf, T_check[near], topopt.swept_tolerance, spec_m
     )
     out.checks["stl_printable"] = export.stl_is_printable(out.paths["stl"])
     out.checks["pieces_after_booleans"] = ref.pieces
@@ -300,13 +309,13 @@ def _design(scene, contacts, normals, contact_forces, keyframes, skeleton, param
     out.checks["ok"] = all(out.checks[k] for k in required)
     failed = [k for k in required if not out.checks[k]]
     if failed:
-        out.error = "checks failed: " + ", ".join(_failed_check_text(k, out.checks, tp) for k in failed)
+        out.error = "checks failed: " + ", ".join(_failed_check_text(k, out.checks, topopt) for k in failed)
     timings["check"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     return out
 
 
-def _failed_check_text(name: str, checks: dict, tp) -> str:
+def _failed_check_text(name: str, checks: dict, topopt) -> str:
     """A failed check with the figures that failed it (mm), for the error message."""
     if name == "touches_contacts":
         gaps = ", ".join(f"{1000 * d:.2f}" for d in checks["contact_distance_m"])
@@ -314,6 +323,6 @@ def _failed_check_text(name: str, checks: dict, tp) -> str:
     if name == "within_tolerance":
         return (
             f"within_tolerance (cuts {1000 * checks['max_intrusion_m']:.2f} mm into the object, "
-            f"allowed {1000 * tp.swept_tolerance:.2f} mm)"
+            f"allowed {1000 * topopt.swept_tolerance:.2f} mm)"
         )
     return name

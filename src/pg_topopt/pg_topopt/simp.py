@@ -181,8 +181,8 @@ class _Stage:
             self.shape, d.voxel, d.origin, self.layout.ijk, nodes_ok, d.load_points, d.load_forces
         )
         self.kernel = filter_kernel(s.filter_radius)
-        self.hs = ndimage.correlate(self.active.astype(float), self.kernel, mode="constant")
-        self.hs[~self.active] = 1.0
+        self.filter_sums = ndimage.correlate(self.active.astype(float), self.kernel, mode="constant")
+        self.filter_sums[~self.active] = 1.0
         self.n_active = int(self.active.sum()) if d.volume_reference is None else int(d.volume_reference)
         self.target = s.volume_fraction * self.n_active
         self.grid_ijk = tuple(self.layout.ijk.T)  # operator element order → grid
@@ -201,13 +201,13 @@ class _Stage:
     def physical(self, x: np.ndarray) -> np.ndarray:
         """Filtered density with the forced solids at 1 and zero off the active set."""
         xa = np.where(self.free, x, 0.0) + self.solid
-        rho = ndimage.correlate(xa, self.kernel, mode="constant") / self.hs
+        rho = ndimage.correlate(xa, self.kernel, mode="constant") / self.filter_sums
         rho = np.where(self.solid, 1.0, rho)
         return np.where(self.active, rho, 0.0)
 
     def filter_adjoint(self, g: np.ndarray) -> np.ndarray:
         """Hᵀ applied to a sensitivity with respect to the free voxels' ρ (the solids' ρ is fixed)."""
-        out = ndimage.correlate(np.where(self.free, g / self.hs, 0.0), self.kernel, mode="constant")
+        out = ndimage.correlate(np.where(self.free, g / self.filter_sums, 0.0), self.kernel, mode="constant")
         return np.where(self.free, out, 0.0)
 
     def solve(self, rho: np.ndarray, penal: float) -> tuple[float, np.ndarray, float, int]:

@@ -1,4 +1,4 @@
-"""Trajectory and skeleton co-optimization (issue 4)."""
+"""Trajectory and skeleton co-optimization."""
 
 from pg_core.cache import configure_numba
 

@@ -1,4 +1,4 @@
-"""The whole UR5 against the object and the floor along a trajectory (issue 4 point 5).
+"""The whole UR5 against the object and the floor along a trajectory.
 
 The paper keeps only the flange origin above the floor; here every link's collision mesh (the STL files of
 ``ur_description``, :attr:`pg_core.robot.UR5.link_meshes`) is tested with python-fcl against the object

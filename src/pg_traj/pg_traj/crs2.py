@@ -1,5 +1,5 @@
 """Controlled random search with local mutation (NLopt's ``GN_CRS2_LM``, its crs.c) in numba, around the
-energy kernel (issue 4 point 4).
+energy kernel.
 
 Why not NLopt itself: each of its trials picks the simplex's points with Vitter's method A, a sequential scan
 of the whole population, and each evaluation is a Python callback. With a trivial objective that is 3 µs per

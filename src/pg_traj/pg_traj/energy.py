@@ -1,7 +1,7 @@
 """The co-optimization objective E_g + E_t + λ1·E_r + λ2·L (paper, "Co-Optimization of Trajectory and
-Gripper Skeleton"; issue 4 point 3).
+Gripper Skeleton").
 
-Representation (issue 4 point 1):
+Representation:
 - skeleton G: 3 fingers × m joints in the flange frame ``tool0``, joint 0 the flange origin (FFO), joint
   m−1 the finger tip at the contact; the decision vector moves joints 1 … m−2;
 - trajectory T: n keyframes × 6 UR5 joint values (rad), linearly interpolated in joint space, keyframe 0

@@ -48,9 +48,9 @@ CACHE_VERSION = 1
 
 def cache_key(mesh: trimesh.Trimesh, *params: object) -> str:
     """A file-name-safe key of a mesh and parameters."""
-    h = hashlib.sha256(mesh_hash(mesh).encode())
-    h.update(repr((CACHE_VERSION, *params)).encode())
-    return h.hexdigest()[:24]
+    digest = hashlib.sha256(mesh_hash(mesh).encode())
+    digest.update(repr((CACHE_VERSION, *params)).encode())
+    return digest.hexdigest()[:24]
 
 
 def load_cached(name: str) -> dict[str, np.ndarray] | None:

@@ -1,4 +1,4 @@
-"""Search for a collision-free skeleton + insert trajectory for one grasp candidate (issue 4 point 4).
+"""Search for a collision-free skeleton + insert trajectory for one grasp candidate.
 
 Controlled random search with local mutation (CRS2-LM: NLopt's ``GN_CRS2_LM`` ported to numba,
 :mod:`pg_traj.crs2`) minimises :class:`pg_traj.energy.Objective` over the box bounds (intermediate finger
@@ -107,11 +107,9 @@ def tip_search(
     A relaxation of the whole problem (no finger bodies; the tips and the FFO keep their floor terms): every
     collision-free design also clears the tips, so a candidate whose tips find no way in within this small
     budget (a few traced paths per evaluation, ``tip_search_population`` and ``tip_search_evals`` instead of
-    the full population and budget: 1-4 s) is given up before the full search would spend its budget on it
-    (on front_key, ranks 0-3 were screened out so, each of which had run out the full budget before).
-    Returns the search. (Starting the full search from the tips' solution was tried: on front_key rank 7 it
-    took 37323 evaluations against 41720 from x = 0, and it failed on rank 5 as the plain start does; the
-    full search keeps the paper's start.)
+    the full population and budget: 1-4 s) is given up before the full search would spend its budget on it.
+    Returns the search. The full search keeps the paper's start (x = 0) rather than the tips' solution: that
+    start did not save evaluations (bench notes in README).
     """
     tips = design.skeleton[:, -1:, :]
     points = Design(np.concatenate([tips, tips], axis=1), design.keyframes)

@@ -1,4 +1,4 @@
-"""Collision of polylines against analytic shapes (issue 4, "Path collision against analytic shapes")."""
+"""Collision of polylines against analytic shapes."""
 
 from itertools import pairwise
 

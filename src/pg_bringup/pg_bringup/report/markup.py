@@ -10,7 +10,7 @@ from typing import Any
 
 from pg_bringup.report.load import MissingPartError, RecordView
 
-e = html.escape
+escape = html.escape
 
 
 def fmt(x: Any, digits: int = 4) -> str:
@@ -40,7 +40,9 @@ def vec(v: Sequence[float], scale: float = 1.0, decimals: int = 2) -> str:
 def table(headers: Sequence[str], rows: Iterable[Sequence[str]], numeric: Sequence[int] = ()) -> str:
     """An HTML table; cells are HTML already (escape text before); columns in ``numeric`` align right.
     A cell may be a (html, css class) pair."""
-    head = "".join(f'<th class="n">{e(h)}</th>' if i in numeric else f"<th>{e(h)}</th>" for i, h in enumerate(headers))
+    head = "".join(
+        f'<th class="n">{escape(h)}</th>' if i in numeric else f"<th>{escape(h)}</th>" for i, h in enumerate(headers)
+    )
     body = []
     for row in rows:
         cells = []
@@ -53,12 +55,12 @@ def table(headers: Sequence[str], rows: Iterable[Sequence[str]], numeric: Sequen
 
 def missing(text: str) -> str:
     """The notice that stands in for a part the record lacks."""
-    return f'<div class="missing">Not available: {e(text)}</div>'
+    return f'<div class="missing">Not available: {escape(text)}</div>'
 
 
 def section(title: str, body: str, ident: str) -> str:
     """A titled section of the page; ``ident`` is its fragment id."""
-    return f'<section id="{ident}"><h2>{e(title)}</h2>{body}</section>'
+    return f'<section id="{ident}"><h2>{escape(title)}</h2>{body}</section>'
 
 
 def figure(view: RecordView, render: Callable[[RecordView], bytes], alt: str, caption: str) -> str:
@@ -70,9 +72,8 @@ def figure(view: RecordView, render: Callable[[RecordView], bytes], alt: str, ca
     except Exception as exc:  # a damaged part must not cost the rest of the report; the page names it
         return missing(f"{alt} could not be drawn ({type(exc).__name__}: {exc})")
     data = base64.b64encode(png).decode("ascii")
-    return (
-        f'<figure><img alt="{e(alt)}" src="data:image/png;base64,{data}"><figcaption>{e(caption)}</figcaption></figure>'
-    )
+    image = f'<img alt="{escape(alt)}" src="data:image/png;base64,{data}">'
+    return f"<figure>{image}<figcaption>{escape(caption)}</figcaption></figure>"
 
 
 def size_text(n: float) -> str:

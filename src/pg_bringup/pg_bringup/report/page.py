@@ -10,7 +10,7 @@ from string import Template
 
 from pg_bringup.report.assets import THREE_BUNDLE, script, text
 from pg_bringup.report.load import RecordView, load_view
-from pg_bringup.report.markup import e
+from pg_bringup.report.markup import escape
 from pg_bringup.report.sections import (
     convergence_section,
     files_section,
@@ -56,7 +56,7 @@ def render_html(view: RecordView, generated: str | None = None) -> str:
     files = files_section(view)
     title = f"{'SUCCESS' if view.record.get('success') is True else 'FAILED'} · {object_name(view.record)}"
     return Template(text("template.html")).substitute(
-        title=e(title),
+        title=escape(title),
         css=text("report.css"),
         error_hook=script("errors.js") if has_viewer else "",
         header=header(view, generated),

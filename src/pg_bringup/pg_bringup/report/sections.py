@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from pg_bringup.report.load import MM, RecordView
-from pg_bringup.report.markup import e, figure, fmt, missing, section, size_text, table, vec
+from pg_bringup.report.markup import escape, figure, fmt, missing, section, size_text, table, vec
 from pg_bringup.report.pictures import picture_contacts, picture_filmstrip, picture_gripper, picture_skeleton
 from pg_bringup.report.plots import phase_spans, plot_convergence, plot_joints
 from pg_core.record import REPORT_NAME
@@ -55,24 +55,24 @@ def header(view: RecordView, generated: str) -> str:
     badge = "SUCCESS" if ok else "FAILED"
     parts = [
         f'<header class="result {"ok" if ok else "failed"}">',
-        f'<h1><span class="badge">{badge}</span>Passive gripper design: {e(object_name(record))}</h1>',
+        f'<h1><span class="badge">{badge}</span>Passive gripper design: {escape(object_name(record))}</h1>',
         '<div class="meta">',
-        f"Object file given in <b>{e(str(obj.get('units', '?')))}</b>"
-        f"{' (' + e(obj['source']) + ')' if obj.get('source') else ''} · "
+        f"Object file given in <b>{escape(str(obj.get('units', '?')))}</b>"
+        f"{' (' + escape(obj['source']) + ')' if obj.get('source') else ''} · "
         "this page: millimetres, radians, seconds, robot base frame <code>base_link</code> (Z up, floor z = 0) · "
-        f"record <code>{e(str(view.folder))}</code> · generated {e(generated)}",
+        f"record <code>{escape(str(view.folder))}</code> · generated {escape(generated)}",
         "</div>",
     ]
     if not ok:
         code = error.get("code", "?")
         parts.append(
-            f'<div class="error"><b>{e(str(error.get("name", "ERROR")))} ({e(str(code))})'
-            f"{' in stage ' + e(error['stage']) if error.get('stage') else ''}:</b> "
-            f"{e(str(error.get('message') or 'the record gives no message'))}</div>"
+            f'<div class="error"><b>{escape(str(error.get("name", "ERROR")))} ({escape(str(code))})'
+            f"{' in stage ' + escape(error['stage']) if error.get('stage') else ''}:</b> "
+            f"{escape(str(error.get('message') or 'the record gives no message'))}</div>"
         )
     parts.append("</header>")
     for note in view.notes:
-        parts.append(f'<div class="missing">{e(note)}</div>')
+        parts.append(f'<div class="missing">{escape(note)}</div>')
     return "".join(parts)
 
 
@@ -94,7 +94,9 @@ def summary_section(view: RecordView) -> str:
         ("pick duration", f"{view.trajectory[0][-1]:.2f} s" if view.trajectory is not None else "—"),
         ("design time", f"{fmt(timing['total_s'])} s" if timing.get("total_s") is not None else "—"),
     ]
-    cells = "".join(f'<div class="card"><div class="k">{e(k)}</div><div class="v">{e(v)}</div></div>' for k, v in cards)
+    cells = "".join(
+        f'<div class="card"><div class="k">{escape(k)}</div><div class="v">{escape(v)}</div></div>' for k, v in cards
+    )
     return section("Summary", f'<div class="cards">{cells}</div>', "summary")
 
 
@@ -108,12 +110,12 @@ def verification_table(checks: dict[str, Any]) -> str:
         ok = c.get("passed") is True
         rows.append(
             [
-                e(name),
+                escape(name),
                 fmt(c.get("value")),
                 fmt(c.get("tolerance")),
-                e(str(c.get("unit", ""))),
+                escape(str(c.get("unit", ""))),
                 ("PASS" if ok else "FAIL", "pass" if ok else "fail"),
-                e(str(c.get("detail", ""))),
+                escape(str(c.get("detail", ""))),
             ]
         )
     return table(["check", "value", "tolerance", "unit", "result", "detail"], rows, numeric=(1, 2))
@@ -184,8 +186,8 @@ def gripper_section(view: RecordView) -> str:
             ["bounding box corners (tool0)", f"{vec(bbox[0], 1, 1)} – {vec(bbox[1], 1, 1)} mm" if bbox else "—"],
             [
                 "mesh",
-                f"<code>{e(str(gripper.get('mesh')))}</code> in {e(str(gripper.get('mesh_units')))}, "
-                f"frame <code>{e(str(gripper.get('frame')))}</code>",
+                f"<code>{escape(str(gripper.get('mesh')))}</code> in {escape(str(gripper.get('mesh_units')))}, "
+                f"frame <code>{escape(str(gripper.get('frame')))}</code>",
             ],
         ]
         body.append(table(["gripper", "value"], rows))
@@ -217,7 +219,7 @@ def motion_section(view: RecordView) -> str:
         rows = []
         for name, a, b in phase_spans(t, phases):
             sel = (t >= a) & (t <= b)
-            rows.append([e(name), f"{a:.3f}", f"{b - a:.3f}", f"{np.max(np.abs(qd[sel])):.3f}"])
+            rows.append([escape(name), f"{a:.3f}", f"{b - a:.3f}", f"{np.max(np.abs(qd[sel])):.3f}"])
         body.append(
             table(["phase", "start [s]", "duration [s]", "max |joint velocity| [rad/s]"], rows, numeric=(1, 2, 3))
         )
@@ -247,12 +249,12 @@ def timing_counts_section(view: RecordView) -> str:
     for key in stages:
         value = timing[key]
         width = 0 if not (total and value) else max(1, round(180 * value / total))
-        rows.append([e(known.get(key, key)), fmt(value), f'<span class="bar" style="width:{width}px"></span>'])
+        rows.append([escape(known.get(key, key)), fmt(value), f'<span class="bar" style="width:{width}px"></span>'])
     rows.append(["<b>total</b>", f"<b>{fmt(total)}</b>", ""])
     left = "<h3>Timings</h3>" + table(["stage", "time [s]", ""], rows, numeric=(1,))
     counts = view.record.get("counts") or {}
     right = "<h3>Counts</h3>" + (
-        table(["what", "count"], [[e(k), fmt(v)] for k, v in counts.items()], numeric=(1,))
+        table(["what", "count"], [[escape(k), fmt(v)] for k, v in counts.items()], numeric=(1,))
         if counts
         else missing("the record holds no counts")
     )
@@ -278,10 +280,10 @@ def parameters_section(view: RecordView) -> str:
         unit = _unit(section_name, name)
         if name == "voxel" and value is not None:  # the voxel reads better in mm
             value, unit = value * MM, "mm"
-        rows.append([e(label), f"<code>{section_name}.{name}</code>", fmt(value), e(unit)])
+        rows.append([escape(label), f"<code>{section_name}.{name}</code>", fmt(value), escape(unit)])
     body = table(["parameter", "name", "value", "unit"], rows, numeric=(2,))
     full = [
-        [f"<code>{e(s)}.{e(n)}</code>", e(fmt(v)), e(_unit(s, n))]
+        [f"<code>{escape(s)}.{escape(n)}</code>", escape(fmt(v)), escape(_unit(s, n))]
         for s, sec in params.items()
         if isinstance(sec, dict)
         for n, v in sec.items()
@@ -306,7 +308,7 @@ def files_section(view: RecordView) -> str:
             size = size_text(present[name].stat().st_size)
         else:
             size = ("missing", "fail")
-        rows.append([f"<code>{e(name)}</code>", size, e(what)])
+        rows.append([f"<code>{escape(name)}</code>", size, escape(what)])
     return section("Files in the record", table(["file", "size", "what"], rows, numeric=(1,)), "files")
 
 

@@ -25,7 +25,7 @@ import trimesh
 from pg_bringup.report.assets import text
 from pg_bringup.report.geometry import apply_pose, friction_cones
 from pg_bringup.report.load import MM, MissingPartError, RecordView
-from pg_bringup.report.markup import e, missing, section
+from pg_bringup.report.markup import escape, missing, section
 from pg_bringup.report.pictures import CONE_HEIGHT
 from pg_bringup.report.plots import phase_spans
 from pg_bringup.report.shading import FINGER_RGB, GRIPPER_RGB, OBJECT_RGB, PADS_RGB, VIEW, direction
@@ -219,7 +219,7 @@ def _legend(data: dict[str, Any]) -> str:
     parts += [swatch.format(hex_rgb(PADS_RGB), "pads")] if "pads" in names else []
     parts += [swatch.format(c["color"], f"contact {c['label']} and its friction cone") for c in data["contacts"]]
     frames = data["frames"] or {"phases": [], "phase_colors": []}
-    parts += [swatch.format(c, f"tool path: {e(n)}") for n, c in zip(frames["phases"], frames["phase_colors"])]
+    parts += [swatch.format(c, f"tool path: {escape(n)}") for n, c in zip(frames["phases"], frames["phase_colors"])]
     return " ".join(parts)
 
 

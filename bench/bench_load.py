@@ -1,9 +1,9 @@
 """Load on the graph: many clients at once, and many designs back to back through one served graph.
 
 ``clients``: one ``pg_grasp`` node (supervised as the graph runs it); ``--clients`` client nodes in this
-process send ``--requests`` GenerateGraspCandidates requests in all, at once (inline mesh: a 6 × 4 × 3 cm
-block, small budgets so that the queue, not the sampling, is what is measured). Every answer must be right
-(OK with candidates); the table gives the latency percentiles, the node's resident memory (VmRSS) before
+process send ``--requests`` GenerateGraspCandidates requests in all, at once (inline mesh: the pallet of
+the evaluation set, small budgets so that the queue, not the sampling, is what is measured). Every answer
+must be right (OK with candidates); the table gives the latency percentiles, the node's resident memory (VmRSS) before
 and after, and whether it restarted.
 
 ``designs``: ``./pg serve`` and ``--designs`` ``./pg design --quick`` of the pallet one after the other
@@ -56,9 +56,9 @@ def percentile(values: list[float], q: float) -> float:
 
 def clients_section(args: argparse.Namespace) -> None:
     rosproc.isolate_domain()
-    block = trimesh.creation.box([0.06, 0.04, 0.03])
+    part = trimesh.load(ROOT / "bench" / "objects" / "pallet.stl", force="mesh")  # holds from below: candidates
     request = GenerateGraspCandidates.Request(parameters=parameters_msg(SMALL))
-    request.object.mesh = mesh_msg(block)
+    request.object.mesh = mesh_msg(part)
     with tempfile.TemporaryDirectory() as tmp:
         spec = NodeSpec("pg_grasp", "pg_grasp", "grasp_node")
         with (
@@ -84,6 +84,8 @@ def clients_section(args: argparse.Namespace) -> None:
                     response = rosproc.wait_future(client.call_async(request), 600, "answer")
                     with lock:
                         latencies.append(time.monotonic() - start)
+                        if len(latencies) % 10 == 0:
+                            print(f"  {len(latencies)} answered", file=sys.stderr, flush=True)
                         if response.error.code != 0 or not response.candidates:
                             wrong.append(f"{response.error.code}: {response.error.message}")
 

@@ -16,6 +16,7 @@ import sys
 import time
 
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from pg_core.errors import ErrorCode
 from pg_core.params import Params
@@ -37,6 +38,11 @@ from pg_ros.stage_server import run_node
 SERVICE = "generate_grasp_candidates"
 
 
+# Requests wait in the service's reader while one is computed; the default depth of 10 drops the 11th
+# waiting request without an answer (its client waits forever), which 20 cell controllers at once reach.
+REQUEST_QUEUE = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+
+
 def candidate_msg(scene, cand) -> GraspCandidate:
     """A library GraspCandidate (base frame) → message (object frame)."""
     return GraspCandidate(
@@ -54,7 +60,7 @@ class GraspNode(Node):
         super().__init__("pg_grasp", **kwargs)
         self.params: Params = declare_params(self, ("scene", "grasp", "traj", "topopt"))
         self.mesh_roots = declare_mesh_roots(self)
-        self.create_service(GenerateGraspCandidates, SERVICE, self.on_request)
+        self.create_service(GenerateGraspCandidates, SERVICE, self.on_request, qos_profile=REQUEST_QUEUE)
         self.get_logger().info(f"serving ~/{SERVICE} (mu={self.params.grasp.mu}, points={self.params.grasp.n_points})")
 
     def on_request(self, request, response):

@@ -113,18 +113,11 @@ def clients_section(args: argparse.Namespace) -> None:
 def children(pid: int) -> dict[str, int]:
     """The node processes of a ``./pg serve`` (its direct children): label → pid, by their node name."""
     found = {}
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            parent = int(stat.read_text().rsplit(")", 1)[1].split()[1])
-            command = (stat.parent / "cmdline").read_bytes().split(b"\0")
-        except (OSError, ValueError):
-            continue
-        if parent != pid:
-            continue
-        names = [a.decode().split(":=", 1)[1] for a in command if a.startswith(b"__node:=")]
-        spaces = [a.decode().split(":=", 1)[1] for a in command if a.startswith(b"__ns:=")]
-        label = (spaces[0].strip("/") + "/" if spaces else "") + (names[0] if names else "?")
-        found[label] = int(stat.parent.name)
+    for child in rosproc.children(pid):
+        arguments = rosproc.command_line(child).split()
+        names = [a.split(":=", 1)[1] for a in arguments if a.startswith("__node:=")]
+        spaces = [a.split(":=", 1)[1] for a in arguments if a.startswith("__ns:=")]
+        found[(spaces[0].strip("/") + "/" if spaces else "") + (names[0] if names else "?")] = child
     return found
 
 

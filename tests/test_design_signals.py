@@ -70,7 +70,7 @@ class Design:
 
     def nodes(self) -> list[int]:
         """Pids of the node processes the CLI started (its direct children)."""
-        return children(self.python_pid())
+        return rosproc.children(self.python_pid())
 
     def end(self, timeout: float) -> tuple[int, float]:
         """Wait for the CLI; its exit code and how long it took."""
@@ -79,38 +79,11 @@ class Design:
         return code, time.monotonic() - start
 
 
-def children(pid: int) -> list[int]:
-    found = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[1]) == pid:
-            found.append(int(entry.name))
-    return found
-
-
-def alive(pids: list[int]) -> list[int]:
-    """Those of ``pids`` that still run (zombies count as gone)."""
-    out = []
-    for pid in pids:
-        try:
-            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-        except OSError:
-            continue
-        if state != "Z":
-            out.append(pid)
-    return out
-
-
 def wait_gone(pids: list[int], timeout: float) -> list[int]:
     deadline = time.monotonic() + timeout
-    while alive(pids) and time.monotonic() < deadline:
+    while rosproc.alive(pids) and time.monotonic() < deadline:
         time.sleep(0.1)
-    return alive(pids)
+    return rosproc.alive(pids)
 
 
 def test_sigterm_and_a_queued_neighbour(tmp_path, designs):

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 import rosproc
+from records import minimal_record
 
 from pg_core.record import read_record, write_record
 
@@ -53,15 +54,10 @@ class Design:
 
     def kill_node(self, marker: str) -> int:
         """SIGKILL the CLI's child whose command line holds ``marker``; its pid."""
-        for stat in Path("/proc").glob("[0-9]*/stat"):
-            try:
-                parent = int(stat.read_text().rsplit(")", 1)[1].split()[1])
-                command = (stat.parent / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-            except (OSError, ValueError):
-                continue
-            if parent == self.proc.pid and marker in command:
-                os.kill(int(stat.parent.name), signal.SIGKILL)
-                return int(stat.parent.name)
+        for pid in rosproc.children(self.proc.pid):
+            if marker in rosproc.command_line(pid):
+                os.kill(pid, signal.SIGKILL)
+                return pid
         raise AssertionError(f"no node process with '{marker}'")
 
     def stop(self) -> None:
@@ -144,22 +140,3 @@ def test_a_driver_killed_during_the_pick_ends_with_node_lost(tmp_path, designs):
     record = read_record(tmp_path / "pallet")
     assert record["error"]["name"] == "NODE_LOST" and "during the pick" in record["error"]["message"]
     assert record["error"]["stage"] == "execution"
-
-
-def minimal_record() -> dict:
-    """A record as a design that failed at once writes it."""
-    from pg_core.robot import JOINT_NAMES
-
-    return {
-        "success": False,
-        "error": {"code": 20, "name": "NO_STABLE_CANDIDATE", "message": "none"},
-        "object": {"mesh": "object.stl", "units": "m", "pose_in_base": [0.1, 0.6, 0.0, 0, 0, 0, 1.0]},
-        "robot": {
-            "urdf": "ur5_robot.urdf",
-            "base_frame": "base_link",
-            "flange_frame": "tool0",
-            "joint_names": JOINT_NAMES,
-        },
-        "parameters": {"grasp": {"mu": 0.5}, "traj": {"floor_clearance": 0.05}},
-        "timing": {"total_s": 0.0},
-    }

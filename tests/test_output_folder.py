@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 import rosproc
+from records import minimal_record
 
 from pg_bringup.graph import NodeSpec
 from pg_bringup.ros_client import default_params_file
@@ -139,22 +140,3 @@ def test_the_grasp_service_reads_mesh_files_only_under_its_roots(tmp_path):
             request.object.mesh_path = str(mesh)
             response = rosproc.wait_future(client.call_async(request), 30, "response")
             assert response.error.code == code, (mesh, response.error.message)
-
-
-def minimal_record() -> dict:
-    """The smallest record the schema accepts (what a design that failed at once would write)."""
-    from pg_core.robot import JOINT_NAMES
-
-    return {
-        "success": False,
-        "error": {"code": 0, "name": "OK", "message": ""},
-        "object": {"mesh": "object.stl", "units": "m", "pose_in_base": [0.1, 0.6, 0.0, 0, 0, 0, 1.0]},
-        "robot": {
-            "urdf": "ur5_robot.urdf",
-            "base_frame": "base_link",
-            "flange_frame": "tool0",
-            "joint_names": JOINT_NAMES,
-        },
-        "parameters": {"grasp": {"mu": 0.5}, "traj": {"floor_clearance": 0.05}},
-        "timing": {"total_s": 0.0},
-    }

@@ -22,19 +22,6 @@ def pg(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
     return subprocess.run([str(ROOT / "pg"), *args], capture_output=True, text=True, timeout=timeout)
 
 
-def live_children(pid: int) -> list[int]:
-    """Running (not zombie) processes whose parent is ``pid``."""
-    found = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[1]) == pid and fields[0] != "Z":
-            found.append(int(stat.parent.name))
-    return found
-
-
 def test_a_served_graph_answers_clients_and_stops_on_sigterm(tmp_path):
     rosproc.isolate_domain()
     records = tmp_path / "records"
@@ -55,7 +42,7 @@ def test_a_served_graph_answers_clients_and_stops_on_sigterm(tmp_path):
             assert serve.poll() is None, stderr.read_text()[-3000:]
             assert time.monotonic() < deadline, stderr.read_text()[-3000:]
             time.sleep(0.5)
-        nodes = live_children(serve.pid)
+        nodes = rosproc.children(serve.pid)
         assert len(nodes) == 8, nodes
 
         second = pg("serve", "--quiet")
@@ -82,13 +69,13 @@ def test_a_served_graph_answers_clients_and_stops_on_sigterm(tmp_path):
         refused = pg("design", str(OBJECTS / "pallet.stl"), "--quick", "--out", "/tmp/pg-not-allowed-here")
         assert refused.returncode == 1 and "PATH_NOT_ALLOWED" in refused.stderr, refused.stderr[-2000:]
         assert "starting the node graph" not in refused.stderr  # the served graph answered
-        assert live_children(serve.pid) == nodes  # no node died or restarted
+        assert rosproc.children(serve.pid) == nodes  # no node died or restarted
 
         serve.send_signal(signal.SIGTERM)
         assert serve.wait(timeout=40) == 0, stderr.read_text()[-3000:]
         assert "SIGTERM: stopping the graph" in stderr.read_text()
         time.sleep(1)
-        assert not [pid for pid in nodes if Path(f"/proc/{pid}").exists() and "Z" not in stat_state(pid)]
+        assert not rosproc.alive(nodes)
     finally:
         if serve.poll() is None:
             serve.send_signal(signal.SIGTERM)
@@ -96,10 +83,3 @@ def test_a_served_graph_answers_clients_and_stops_on_sigterm(tmp_path):
                 serve.wait(timeout=40)
             except subprocess.TimeoutExpired:
                 serve.kill()
-
-
-def stat_state(pid: int) -> str:
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return "Z"

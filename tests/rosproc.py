@@ -19,11 +19,33 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def isolate_domain() -> int:
-    """Pick a ROS domain for this test process (kept to localhost) and set it in the environment."""
-    domain = random.Random(os.getpid() ^ time.time_ns()).randrange(100, 230)
+    """Pick a ROS domain no process uses for this test process (kept to localhost), and set it in the
+    environment: a process of an earlier test still on a domain would be seen by this one."""
+    draw = random.Random(os.getpid() ^ time.time_ns())
+    domain = draw.randrange(100, 230)
+    for _ in range(20):
+        if not processes_on_domain(domain):
+            break
+        domain = draw.randrange(100, 230)
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return domain
+
+
+def processes_on_domain(domain: int | str) -> list[int]:
+    """Running processes other than this one whose environment sets ``ROS_DOMAIN_ID`` to ``domain``."""
+    wanted = f"ROS_DOMAIN_ID={domain}".encode()
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        fields = _stat_fields(entry.name)
+        try:
+            if fields is not None and fields[0] != "Z" and wanted in (entry / "environ").read_bytes().split(b"\0"):
+                found.append(int(entry.name))
+        except OSError:
+            continue
+    return found
 
 
 def start(cmd: list[str], log: Path) -> subprocess.Popen:

@@ -149,7 +149,7 @@ def recorded_run(tmp_path_factory):
             time.sleep(0.5)
             rec.send_signal(signal.SIGINT)
             rec.wait(timeout=20)
-            yield {
+            outcome = {
                 "file": out,
                 "seen": seen,
                 "result": results[0],
@@ -162,6 +162,7 @@ def recorded_run(tmp_path_factory):
     finally:
         for proc in procs:
             rosproc.stop(proc)
+    yield outcome  # every node stopped: the tests after these see none of this run's topics
 
 
 def test_sigint_closes_the_file_under_its_final_name(recorded_run):
@@ -369,16 +370,17 @@ def test_a_killed_recorder_leaves_a_recoverable_part_and_sigterm_closes(tmp_path
     part = out.with_name(out.name + ".part")
     if sig == signal.SIGTERM:
         assert rec.returncode == 0 and out.exists() and not part.exists()
-        assert [m.ros_msg.data for m in read_ros2_messages(str(out))] == sent
+        assert [m.ros_msg.data for m in read_ros2_messages(str(out), topics=["/pg/design_record"])] == sent
         return
     assert not out.exists(), "a killed recorder left a file under the final name"
     assert part.exists() and part.stat().st_size > 0
     report = recover(part)
     assert report.path == out and out.exists()
-    texts = [m.ros_msg.data for m in read_ros2_messages(str(out))]
+    texts = [m.ros_msg.data for m in read_ros2_messages(str(out), topics=["/pg/design_record"])]
     assert len(texts) >= 50 and texts == sent[: len(texts)]
     with AnyReader([out]) as reader:
-        assert [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages()] == texts
+        record = [c for c in reader.connections if c.topic == "/pg/design_record"]
+        assert [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages(record)] == texts
 
 
 def test_a_burst_is_recorded_whole_and_in_order(tmp_path):
@@ -409,7 +411,7 @@ def test_a_burst_is_recorded_whole_and_in_order(tmp_path):
         finally:
             rosproc.stop(rec)
     assert rec.returncode == 0, log
-    assert [m.ros_msg.data for m in read_ros2_messages(str(out))] == sent
+    assert [m.ros_msg.data for m in read_ros2_messages(str(out), topics=["/pg/design_record"])] == sent
     batch = int(re.search(r"largest batch (\d+)", log).group(1))
     assert batch > 1, f"the burst never queued up, so the batched take was not exercised:\n{log}"
 

@@ -33,10 +33,13 @@ class LockedActionClient(ActionClient):
         super().__init__(*args, **kwargs)
         self._race_lock = threading.RLock()
         self._server_goals: dict[bytes, object] = {}  # goal id → GoalStatus, from the server's status topic
+        self._goals_with_feedback: set[bytes] = set()  # ids of goals the server sent feedback for
 
     async def execute(self, taken_data):
         if "status" in taken_data:  # the server lists every goal it holds, with its status
             self._server_goals = {bytes(s.goal_info.goal_id.uuid): s for s in taken_data["status"].status_list}
+        if "feedback" in taken_data:  # only an accepted goal gets feedback
+            self._goals_with_feedback.add(bytes(taken_data["feedback"].goal_id.uuid))
         await super().execute(taken_data)
 
     def take_data(self):
@@ -69,9 +72,10 @@ class LockedActionClient(ActionClient):
         Fast DDS drops a service response whose client it has not yet matched ("failed to send response
         (timeout)" in the server's log), which happens to a goal sent right after ``wait_for_server``: the
         server runs that goal and the caller never hears of it. So when no answer comes within ``answer_s``,
-        the server's status topic decides: a goal it lists was accepted, and its handle is made here (the
-        feedback, the result and cancel work by goal id as for an answered one); a goal it does not list is
-        sent again. Raises TimeoutError after ``tries`` sends that were neither answered nor listed.
+        the server's status topic decides: a goal it lists (or sent feedback for) was accepted, and its handle
+        is made here (the feedback, the result and cancel work by goal id as for an answered one); a goal it
+        does not list is cancelled, in case its acceptance is still on the way, and sent again under a new id.
+        Raises TimeoutError after ``tries`` sends that were neither answered nor listed.
         """
         for _ in range(tries):
             goal_id = self._generate_random_uuid()
@@ -86,17 +90,27 @@ class LockedActionClient(ActionClient):
             handle = self.adopt(goal_id)
             if handle is not None:
                 return handle
+            self._unanswered_handle(goal_id).cancel_goal_async()
         raise TimeoutError(f"the action server answered none of {tries} goal requests within {answer_s:g} s each")
 
     def adopt(self, goal_id) -> ClientGoalHandle | None:
-        """The handle of a goal the server lists on its status topic though its answer never came, or None."""
+        """The handle of a goal the server lists on its status topic, or sent feedback for, though its answer
+        never came; or None."""
         status = self._server_goals.get(bytes(goal_id.uuid))
         if status is None:
-            return None
-        response = self._action_type.Impl.SendGoalService.Response(accepted=True, stamp=status.goal_info.stamp)
-        handle = ClientGoalHandle(self, goal_id, response)
+            if bytes(goal_id.uuid) not in self._goals_with_feedback:
+                return None
+            status = GoalStatus(status=GoalStatus.STATUS_EXECUTING)
+        handle = self._unanswered_handle(goal_id, status.goal_info.stamp)
         handle._status = status.status
         if status.status not in FINISHED:  # as an answer does: later status messages update the handle
             with self._race_lock:
                 self._goal_handles[bytes(goal_id.uuid)] = weakref.ref(handle)
         return handle
+
+    def _unanswered_handle(self, goal_id, stamp=None) -> ClientGoalHandle:
+        """A handle for goal ``goal_id`` made here, as the server's answer would have made it."""
+        response = self._action_type.Impl.SendGoalService.Response(accepted=True)
+        if stamp is not None:
+            response.stamp = stamp
+        return ClientGoalHandle(self, goal_id, response)

@@ -72,6 +72,10 @@ def main(argv: list[str] | None = None) -> int:
         from pg_bringup.replay_cli import main as replay_main
 
         return replay_main(rest)
+    if name == "simulate":
+        from pg_bringup.simulate_cli import main as simulate_main
+
+        return simulate_main(rest)
     if name == "exec":  # the launcher runs it itself; reached only when called as a module
         print("pg exec: run it as ./pg exec -- CMD", file=sys.stderr)
         return 2

@@ -11,6 +11,7 @@ COMMANDS: dict[str, str] = {
     "serve": "run the whole node graph in the foreground until SIGINT/SIGTERM, for clients that call it",
     "candidates": "rank grasp-configuration candidates for a mesh via the pg_grasp service",
     "replay": "summarize a recorded run (FILE.mcap), republish it to the graph, or recover an unfinished one",
+    "simulate": "rerun the physics check (pickup trials, roll and tilt in MuJoCo) on a design record",
     "bench": "run the pipeline on the evaluation set (bench/objects) and write the results table",
     "exec": "run a command inside the workspace environment, e.g. ./pg exec -- python",
 }

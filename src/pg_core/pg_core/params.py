@@ -192,6 +192,32 @@ class VerifyParams:
 
 
 @dataclass
+class SimParams:
+    """Physics check of a finished design in MuJoCo (pg_sim.physics): the paper's pickup trials and post-grasp
+    roll and tilt tests."""
+
+    trials: int = _p(10, "1", 1, 1000, "pickup trials; trial 0 places the object exactly as designed")
+    seed: int = _p(0, "1", 0, 2**31 - 1, "random seed of the placement errors")
+    place_xy: float = _p(0.003, "m", 0.0, 0.05, "placement error: uniform within +-this in x and in y")
+    place_yaw: float = _p(math.radians(3.0), "rad", 0.0, math.pi, "placement error: uniform yaw within +-this")
+    tilt_rate: float = _p(0.5, "rad/s", 0.01, 10.0, "rotation rate of the roll and tilt tests (slow: quasi-static)")
+    max_angle: float = _p(2 * math.pi, "rad", 0.0, 4 * math.pi, "the roll and tilt tests stop at this angle")
+    timestep: float = _p(0.002, "s", 1e-4, 0.01, "MuJoCo time step")
+    settle_time: float = _p(1.0, "s", 0.1, 10.0, "hold after the lift; success is judged over its last second")
+    drift_tolerance: float = _p(
+        0.003, "m", 0.0, 0.1, "success: the object moves less than this relative to the gripper while settling"
+    )
+    leave_distance: float = _p(
+        0.05, "m", 0.0001, 1.0, "roll/tilt: the object has left once its centre moved this far in the gripper"
+    )
+    body_mu: float = _p(0.3, "1", 0.0, 5.0, "friction of the printed body (ABS) on the object")
+    floor_mu: float = _p(0.4, "1", 0.0, 5.0, "friction of the floor (table top) on the object")
+    object_density: float = _p(
+        1240.0, "kg/m^3", 1.0, 30000.0, "object density (PLA) when the record states no topopt.object_mass"
+    )
+
+
+@dataclass
 class Params:
     """All sections together."""
 
@@ -201,6 +227,7 @@ class Params:
     topopt: TopoptParams = field(default_factory=TopoptParams)
     driver: DriverParams = field(default_factory=DriverParams)
     verify: VerifyParams = field(default_factory=VerifyParams)
+    sim: SimParams = field(default_factory=SimParams)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Nested plain dict, e.g. for the design record."""
@@ -211,7 +238,7 @@ class Params:
         return {f"{s}.{k}": v for s, sec in self.to_dict().items() for k, v in sec.items()}
 
 
-SECTIONS = ("scene", "grasp", "traj", "topopt", "driver", "verify")
+SECTIONS = ("scene", "grasp", "traj", "topopt", "driver", "verify", "sim")
 
 
 def spec(section: str, name: str) -> dict[str, Any]:

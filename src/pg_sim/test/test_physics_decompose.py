@@ -1,0 +1,86 @@
+"""Convex pieces of meshes: the gripper's inner boxes, the pads' hulls, the cache, and the physics block
+written into a record."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from pg_sim.physics import decompose
+from pg_sim.physics.record_io import write_physics_block
+
+
+@pytest.fixture(autouse=True)
+def private_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("PG_CACHE_DIR", str(tmp_path / "cache"))
+
+
+def notched_block() -> trimesh.Trimesh:
+    """A 40 x 30 x 20 mm block with a 10 mm wide, 10 mm deep notch through it along y (non-convex), metres."""
+    return trimesh.creation.box(extents=(0.04, 0.03, 0.02)).difference(
+        trimesh.creation.box(
+            extents=(0.01, 0.04, 0.02), transform=trimesh.transformations.translation_matrix((0, 0, 0.01))
+        )
+    )
+
+
+def test_voxel_boxes_lie_inside_the_mesh_and_fill_it_to_within_a_cell():
+    mesh = notched_block()
+    pitch = 0.002
+    boxes = decompose.voxel_boxes(mesh, pitch)
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    points = (boxes[:, None, :3] + corners[None] * boxes[:, None, 3:] * 0.999).reshape(-1, 3)
+    assert mesh.contains(points).all(), "a box stands outside the mesh"
+    volume = float(np.prod(2 * boxes[:, 3:], axis=1).sum())
+    assert mesh.volume * 0.7 < volume <= mesh.volume * (1 + 1e-9)
+    assert len(boxes) < 40, "the cells were not merged into boxes"
+    # The notch stays open: no box reaches into it.
+    in_notch = (np.abs(boxes[:, 0]) + boxes[:, 3] > 0.005 + 1e-9) & (np.abs(boxes[:, 0]) - boxes[:, 3] < 0.005 - 1e-9)
+    assert not np.any(in_notch & (boxes[:, 2] + boxes[:, 5] > 1e-9)), "a box fills the notch"
+
+
+def test_keep_out_leaves_the_cells_next_to_a_pad_empty_and_the_cache_repeats_the_result():
+    mesh = trimesh.creation.box(extents=(0.04, 0.04, 0.04))
+    pad = np.array([[0.015, -0.005, -0.005], [0.02, 0.005, 0.005]])
+    first = decompose.voxel_boxes(mesh, 0.004, keep_out=[pad])
+    lower, upper = first[:, :3] - first[:, 3:], first[:, :3] + first[:, 3:]
+    grown_lower, grown_upper = pad[0] - 0.004, pad[1] + 0.004
+    overlap = np.all((upper > grown_lower + 1e-9) & (lower < grown_upper - 1e-9), axis=1)
+    assert not overlap.any(), "a body box overlaps the pad's region"
+    again = decompose.voxel_boxes(mesh, 0.004, keep_out=[pad])
+    np.testing.assert_array_equal(first, again)
+    assert list((decompose.cache_dir() / "physics").glob("boxes-*.npz")), "nothing was cached"
+
+
+def test_component_hulls_and_a_convex_mesh_is_one_part():
+    pads = trimesh.util.concatenate(
+        [
+            trimesh.creation.box(extents=(0.008, 0.004, 0.008), transform=trimesh.transformations.translation_matrix(t))
+            for t in ((0, 0, 0), (0.05, 0, 0))
+        ]
+    )
+    assert len(decompose.component_hulls(pads)) == 2
+    parts = decompose.convex_parts(trimesh.creation.box(extents=(0.01, 0.02, 0.03)))
+    assert len(parts) == 1 and len(parts[0]) == 8
+
+
+def test_the_physics_block_replaces_one_key_and_leaves_the_rest(tmp_path):
+    record = {"success": True, "object": {"mesh": "object.stl"}, "physics": {"old": 1}}
+    (tmp_path / "design.json").write_text(json.dumps(record))
+    (tmp_path / "object.stl").write_bytes(b"solid")
+    write_physics_block(tmp_path, {"pickups": 3})
+    written = json.loads((tmp_path / "design.json").read_text())
+    assert written == {"success": True, "object": {"mesh": "object.stl"}, "physics": {"pickups": 3}}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["design.json", "object.stl"]
+
+
+def test_simulate_cli_takes_the_records_sim_parameters_then_the_options_and_refuses_a_missing_record(tmp_path, capsys):
+    from pg_bringup.simulate_cli import main, sim_params
+
+    params = sim_params({"parameters": {"sim": {"trials": 4, "floor_mu": 0.6}}}, trials=2, seed=None)
+    assert (params.trials, params.floor_mu, params.seed) == (2, 0.6, 0)
+    assert main([str(tmp_path / "nothing-here")]) == 2
+    assert "pg simulate:" in capsys.readouterr().err

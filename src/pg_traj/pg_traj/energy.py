@@ -51,13 +51,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
 from pg_core.params import TrajParams
 from pg_core.robot import UR5, default_robot
-from pg_traj.path_collision import CollisionWorld, collision_scratch, point_bound, polyline_collision
+from pg_traj.path_collision import (
+    WORLD_BOX_HI,
+    WORLD_BOX_LO,
+    WORLD_GRID,
+    WORLD_GRID_ORIGIN,
+    WORLD_GRID_STEP,
+    CollisionWorld,
+    collision_scratch,
+    point_bound,
+    polyline_collision,
+)
 
 MAX_PIECES = 4096  # linear pieces of one trajectory (the subdivision stops refining when it is reached)
 MAX_DEPTH = 12  # halvings of one keyframe segment
@@ -341,18 +352,34 @@ def _mark_patch(obj_j, s, ia, ib, grid, origin, step, box_lo, box_hi, mark_u, n_
             mark_v[ffo] = True
 
 
+class EnergyInputs(NamedTuple):
+    """What :func:`energy_terms` takes besides x: the starting design, the robot, the scene and the weights
+    (frames and units as in the module docstring)."""
+
+    skeleton: np.ndarray  # (3, m, 3) starting skeleton, flange frame, m
+    keyframes: np.ndarray  # (n, 6) starting keyframes, rad
+    joint_placements: np.ndarray  # (6, 4, 4), :func:`kinematic_chain`
+    joint_axes: np.ndarray  # (6,) int64
+    tool_placement: np.ndarray  # (4, 4)
+    t_object_base: np.ndarray  # (4, 4) maps base-frame points into the object frame of ``world``
+    floor_z: float  # m, base frame
+    floor_clearance: float  # m, the flange origin's (E_r)
+    skeleton_floor_clearance: float  # m, every skeleton joint's (E_r)
+    d_sub: float  # m, largest motion between E_g time samples and spacing of the E_t finger samples
+    d_lin: float  # m, tolerance of the linear pieces
+    world: tuple  # CollisionWorld.kernel_world
+    cull: bool  # skip the segments :func:`_mark_patch` shows to miss the object (same value, faster)
+    lambda1: float  # weight of E_r
+    lambda2: float  # weight of L
+
+
 @nb.njit(cache=True, parallel=True)
 def energy_terms(
-    x, skel0, keys0, chain_p, chain_a, chain_t, t_obj_base, floor_z, h, hs, d_sub, d_lin, world, cull, lambda1,
-    lambda2, cutoff, chunks,
+    x, skel0, keys0, joint_placements, joint_axes, tool_placement, t_object_base, floor_z, floor_clearance,
+    skeleton_floor_clearance, d_sub, d_lin, world, cull, lambda1, lambda2, cutoff, chunks,
 ):  # fmt: skip
-    """(E_g, E_t, E_r, L, cost, complete) for decision vector ``x``; see the module docstring for every argument's
-    frame.
-
-    ``skel0`` (3, m, 3) flange frame, ``keys0`` (n, 6) rad, ``t_obj_base`` (4, 4) maps base-frame points
-    into the object frame of ``world`` (:attr:`CollisionWorld.kernel_args`); ``floor_z``, ``h``, ``hs``,
-    ``d_sub``, ``d_lin`` in metres. ``cull``: skip the finger and traced segments that :func:`_mark_patch`
-    shows to miss the object (their collision is exactly 0, so the value is the same).
+    """(E_g, E_t, E_r, L, cost, complete) for decision vector ``x``; the arguments between x and ``cutoff`` are
+    the fields of :class:`EnergyInputs`, in its order (see :func:`evaluate`).
 
     ``cost`` = lambda1·E_r + lambda2·L + E_t + E_g. ``cutoff``: the evaluation stops as soon as the cost of
     the terms found so far (each a lower bound of its final value) reaches it; ``complete`` is then False,
@@ -377,7 +404,7 @@ def energy_terms(
             reg += x[c] * x[c]
             c += 1
     joints = skel.reshape(nf * m, 3)
-    qs, ts = linearize(keys, joints, d_lin, chain_p, chain_a, chain_t)
+    qs, ts = linearize(keys, joints, d_lin, joint_placements, joint_axes, tool_placement)
     n_lin = qs.shape[0]
 
     # Joint positions at the ends of the linear pieces: base frame (for E_r) and object frame.
@@ -386,7 +413,7 @@ def energy_terms(
     base_j = np.empty((n_lin, nj, 3))
     obj_j = np.empty((n_lin, nj, 3))
     for s in range(n_lin):
-        _compose(t_obj_base, ts[s], t_lin[s])
+        _compose(t_object_base, ts[s], t_lin[s])
         _joints_at(ts[s], joints, base_j[s])
         _joints_at(t_lin[s], joints, obj_j[s])
 
@@ -408,9 +435,9 @@ def energy_terms(
     # piece's end, i.e. at one of the poses. The cheap terms come first: they may end the evaluation.
     e_r = 0.0
     for s in range(n_lin):
-        e_r = max(e_r, h - (ts[s, 2, 3] - floor_z))
+        e_r = max(e_r, floor_clearance - (ts[s, 2, 3] - floor_z))
         for i in range(nj):
-            e_r = max(e_r, hs - (base_j[s, i, 2] - floor_z))
+            e_r = max(e_r, skeleton_floor_clearance - (base_j[s, i, 2] - floor_z))
     fixed = lambda1 * e_r + lambda2 * reg
     if fixed >= cutoff:
         return 0.0, 0.0, e_r, reg, fixed, False
@@ -451,19 +478,29 @@ def energy_terms(
 
 @nb.njit(cache=True)
 def evaluate(x, inputs, cutoff, chunks):
-    """:func:`energy_terms` with its arguments between x and ``cutoff`` in one tuple
-    (:attr:`Objective.inputs`), for compiled callers (:func:`pg_traj.crs2.advance`)."""
-    a = inputs
+    """:func:`energy_terms` of ``x`` and ``inputs`` (:attr:`Objective.inputs`: the fields of
+    :class:`EnergyInputs` in its order, as a plain tuple), for compiled callers (:func:`pg_traj.crs2.advance`)."""
+    (
+        skeleton, keyframes, joint_placements, joint_axes, tool_placement, t_object_base, floor_z, floor_clearance,
+        skeleton_floor_clearance, d_sub, d_lin, world, cull, lambda1, lambda2,
+    ) = inputs  # fmt: skip
     return energy_terms(
-        x, a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13], a[14], cutoff, chunks
-    )
+        x, skeleton, keyframes, joint_placements, joint_axes, tool_placement, t_object_base, floor_z,
+        floor_clearance, skeleton_floor_clearance, d_sub, d_lin, world, cull, lambda1, lambda2, cutoff, chunks,
+    )  # fmt: skip
 
 
 @nb.njit(cache=True)
 def _mark_share(c, chunks, obj_j, piece_steps, seg_first, seg_n, nf, m, world, mark_u, mark_v):
     """:func:`_mark_patch` for the patches (finger segments) of every ``chunks``-th piece from piece c on
     (whole pieces: the marks of one piece's patches share cache lines)."""
-    grid, origin, step, box_lo, box_hi = world[13], world[14], world[15], world[16], world[17]
+    grid, origin, step, box_lo, box_hi = (
+        world[WORLD_GRID],
+        world[WORLD_GRID_ORIGIN],
+        world[WORLD_GRID_STEP],
+        world[WORLD_BOX_LO],
+        world[WORLD_BOX_HI],
+    )
     n_seg = m - 1
     n_pieces = piece_steps.shape[0]
     for s in range(c, n_pieces, chunks):
@@ -605,22 +642,27 @@ class Objective:
             [np.full(self.n_finger, params.finger_joint_bound), np.tile(np.deg2rad(params.keyframe_bounds_deg), n - 2)]
         )
         self.lower, self.upper = -bound, bound
-        p = params
-        self.inputs = (
-            self.start.skeleton,
-            self.start.keyframes,
-            *kinematic_chain(robot or default_robot()),
-            np.linalg.inv(np.asarray(t_base_object, dtype=float)),
-            float(floor_z),
-            float(p.floor_clearance),
-            float(p.skeleton_floor_clearance),
-            float(p.d_sub),
-            float(p.d_lin),
-            world.kernel_args,
-            bool(cull),
-            float(p.lambda1),
-            float(p.lambda2),
-        )  # energy_terms' arguments between x and cutoff
+        placements, axes, tool = kinematic_chain(robot or default_robot())
+        # A plain tuple: the kernels are faster with it than with the named one (see path_collision).
+        self.inputs = tuple(
+            EnergyInputs(
+                self.start.skeleton,
+                self.start.keyframes,
+                placements,
+                axes,
+                tool,
+                np.linalg.inv(np.asarray(t_base_object, dtype=float)),
+                float(floor_z),
+                float(params.floor_clearance),
+                float(params.skeleton_floor_clearance),
+                float(params.d_sub),
+                float(params.d_lin),
+                world.kernel_world,
+                bool(cull),
+                float(params.lambda1),
+                float(params.lambda2),
+            )
+        )
 
     @property
     def dimension(self) -> int:

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
@@ -42,6 +43,50 @@ COVER_EPS = 1e-9  # m
 MARCH_MIN = 0.25  # a look-up this close to the surface (in grid steps) gives up the march
 
 
+class KernelWorld(NamedTuple):
+    """A :class:`CollisionWorld` as the numba kernels take it: its arrays by name (object frame, metres).
+
+    The BVH (:class:`pg_traj.bvh.Bvh`) comes first, in the order of :attr:`Bvh.arrays`; then the surface, the
+    culling grid and the triangle grid (:attr:`TriangleGrid.arrays`)."""
+
+    bvh_lo: np.ndarray  # (nodes, 3) box corners of the BVH nodes
+    bvh_hi: np.ndarray
+    bvh_left: np.ndarray  # children of the inner nodes
+    bvh_right: np.ndarray
+    bvh_first: np.ndarray  # first triangle and count of the leaves (count 0: an inner node)
+    bvh_count: np.ndarray
+    v0: np.ndarray  # (triangles, 3) reordered triangles: corner, edges, unit outward normal
+    e1: np.ndarray
+    e2: np.ndarray
+    normal: np.ndarray
+    tri_vertices: np.ndarray  # (triangles, 3) int64 surface vertex indices of the reordered triangles
+    vertices: np.ndarray  # (vertices, 3) of the offset surface
+    geodesic_table: np.ndarray  # (vertices, vertices) float32 geodesic distances between surface vertices
+    grid: np.ndarray  # (nx, ny, nz) float32 signed distance, clamped to ±GRID_BAND
+    grid_origin: np.ndarray  # (3,) position of node (0, 0, 0)
+    grid_step: float
+    box_lo: np.ndarray  # (3,) bounding box of the surface
+    box_hi: np.ndarray
+    cells_origin: np.ndarray  # (3,) corner of the triangle grid
+    cell_size: float
+    cells_nx: int
+    cells_ny: int
+    cells_nz: int
+    cells_start: np.ndarray  # offsets of each cell's triangle list in cells_triangles
+    cells_triangles: np.ndarray
+
+
+# Where each field of a KernelWorld sits: the kernels take the world as a plain tuple and read it at these
+# positions. A numba named tuple would carry the names itself, but made each evaluation 4-9 % slower (README,
+# "Kernel inputs").
+(
+    WORLD_BVH_LO, WORLD_BVH_HI, WORLD_BVH_LEFT, WORLD_BVH_RIGHT, WORLD_BVH_FIRST, WORLD_BVH_COUNT, WORLD_V0,
+    WORLD_E1, WORLD_E2, WORLD_NORMAL, WORLD_TRI_VERTICES, WORLD_VERTICES, WORLD_GEODESIC_TABLE, WORLD_GRID,
+    WORLD_GRID_ORIGIN, WORLD_GRID_STEP, WORLD_BOX_LO, WORLD_BOX_HI, WORLD_CELLS_ORIGIN, WORLD_CELL_SIZE,
+    WORLD_CELLS_NX, WORLD_CELLS_NY, WORLD_CELLS_NZ, WORLD_CELLS_START, WORLD_CELLS_TRIANGLES,
+) = range(len(KernelWorld._fields))  # fmt: skip
+
+
 @dataclass
 class CollisionWorld:
     """The collision surface with everything the kernels need, in the object frame."""
@@ -54,12 +99,11 @@ class CollisionWorld:
     triangles: TriangleGrid  # the triangle lists the segment crossings are found with
 
     @property
-    def kernel_args(self) -> tuple:
-        """One tuple for the numba kernels (its layout is read by :func:`polyline_collision`)."""
+    def kernel_world(self) -> tuple:
+        """The :class:`KernelWorld` of the numba kernels (:func:`polyline_collision` and the energy's), as the
+        plain tuple they take."""
         tri_vertices = np.ascontiguousarray(self.surface.faces[self.bvh.face], dtype=np.int64)
-        lo = self.surface.vertices.min(axis=0)
-        hi = self.surface.vertices.max(axis=0)
-        return (
+        world = KernelWorld(
             *self.bvh.arrays,
             tri_vertices,
             np.ascontiguousarray(self.surface.vertices, dtype=np.float64),
@@ -67,10 +111,11 @@ class CollisionWorld:
             self.grid,
             np.asarray(self.grid_origin, dtype=np.float64),
             float(self.grid_step),
-            lo,
-            hi,
+            self.surface.vertices.min(axis=0),
+            self.surface.vertices.max(axis=0),
             *self.triangles.arrays,
         )
+        return tuple(world)
 
 
 def collision_world(
@@ -172,34 +217,17 @@ def _cover(ax, ay, az, bx, by, bz, length, ra, rb, grid, origin, step, box_lo, b
 def polyline_collision(world, pts, n_pts, scratch):
     """Inside distance and wrap-around distance (m) of the polyline ``pts[:n_pts]`` (object frame).
 
-    ``world`` is :attr:`CollisionWorld.kernel_args`; ``scratch`` is :func:`collision_scratch`'s.
+    ``world`` is :attr:`CollisionWorld.kernel_world`; ``scratch`` is :func:`collision_scratch`'s.
     """
     hit_t, hit_tri, hit_enter, stamp, queries = scratch
-    lo, hi, left, right, first, count, v0, e1, e2, normal = (
-        world[0],
-        world[1],
-        world[2],
-        world[3],
-        world[4],
-        world[5],
-        world[6],
-        world[7],
-        world[8],
-        world[9],
+    grid, origin, step, box_lo, box_hi = (
+        world[WORLD_GRID],
+        world[WORLD_GRID_ORIGIN],
+        world[WORLD_GRID_STEP],
+        world[WORLD_BOX_LO],
+        world[WORLD_BOX_HI],
     )
-    tri_vertices, vertices, table, grid, origin, step, box_lo, box_hi = (
-        world[10],
-        world[11],
-        world[12],
-        world[13],
-        world[14],
-        world[15],
-        world[16],
-        world[17],
-    )
-    t_origin, t_cell, t_nx, t_ny, t_nz, t_start, t_tris = (
-        world[18], world[19], world[20], world[21], world[22], world[23], world[24]
-    )  # fmt: skip
+    v0, e1, e2 = world[WORLD_V0], world[WORLD_E1], world[WORLD_E2]
     query = queries[0]
     inside_len = 0.0
     wrap = 0.0
@@ -207,7 +235,10 @@ def polyline_collision(world, pts, n_pts, scratch):
         return inside_len, wrap
     ra, ins_a = point_bound(pts[0, 0], pts[0, 1], pts[0, 2], grid, origin, step, box_lo, box_hi)
     if ra <= 0.0:
-        ins_a = is_inside(lo, hi, left, right, first, count, v0, e1, e2, normal, pts[0])
+        ins_a = is_inside(
+            world[WORLD_BVH_LO], world[WORLD_BVH_HI], world[WORLD_BVH_LEFT], world[WORLD_BVH_RIGHT],
+            world[WORLD_BVH_FIRST], world[WORLD_BVH_COUNT], v0, e1, e2, world[WORLD_NORMAL], pts[0],
+        )  # fmt: skip
     in_obj = ins_a
     pending = False
     ex, ey, ez, entry_tri = 0.0, 0.0, 0.0, -1
@@ -240,7 +271,9 @@ def polyline_collision(world, pts, n_pts, scratch):
             dx, dy, dz = bx - ax, by - ay, bz - az
             query += 1
             n = segment_hits_grid(
-                t_origin, t_cell, t_nx, t_ny, t_nz, t_start, t_tris, v0, e1, e2, stamp, query,
+                world[WORLD_CELLS_ORIGIN], world[WORLD_CELL_SIZE], world[WORLD_CELLS_NX], world[WORLD_CELLS_NY],
+                world[WORLD_CELLS_NZ], world[WORLD_CELLS_START], world[WORLD_CELLS_TRIANGLES], v0, e1, e2, stamp,
+                query,
                 ax + lo_t * dx, ay + lo_t * dy, az + lo_t * dz,
                 ax + hi_t * dx, ay + hi_t * dy, az + hi_t * dz,
                 hit_t, hit_tri, hit_enter,
@@ -260,8 +293,9 @@ def polyline_collision(world, pts, n_pts, scratch):
                 elif in_obj:
                     if pending:
                         wrap += surface_geodesic(
-                            vertices, table, tri_vertices, ex, ey, ez, entry_tri, hx, hy, hz, hit_tri[h]
-                        )
+                            world[WORLD_VERTICES], world[WORLD_GEODESIC_TABLE], world[WORLD_TRI_VERTICES],
+                            ex, ey, ez, entry_tri, hx, hy, hz, hit_tri[h],
+                        )  # fmt: skip
                     pending = False
                     in_obj = False
                 cursor = t
@@ -276,11 +310,11 @@ def polyline_collision(world, pts, n_pts, scratch):
 
 @nb.njit(cache=True, inline="always")
 def collision_scratch(world):
-    """The scratch :func:`polyline_collision` takes for ``world`` (:attr:`CollisionWorld.kernel_args`): the
+    """The scratch :func:`polyline_collision` takes for ``world`` (:attr:`CollisionWorld.kernel_world`): the
     hit buffers (t, triangle, entering), the triangle grid's stamps and the count of its queries so far; one
     per thread, reused over its polylines."""
     hits = np.empty(MAX_HITS), np.empty(MAX_HITS, np.int64), np.empty(MAX_HITS, np.bool_)
-    return hits[0], hits[1], hits[2], grid_scratch(world[6].shape[0]), np.zeros(1, np.int64)
+    return hits[0], hits[1], hits[2], grid_scratch(world[WORLD_V0].shape[0]), np.zeros(1, np.int64)
 
 
 @nb.njit(cache=True)
@@ -302,5 +336,5 @@ def path_collision(world: CollisionWorld, polylines: np.ndarray | list[np.ndarra
     packed = np.zeros((len(lengths), int(lengths.max(initial=0)), 3))
     for i, p in enumerate(polylines):
         packed[i, : len(p)] = p
-    out = _many(world.kernel_args, packed, lengths)
+    out = _many(world.kernel_world, packed, lengths)
     return out[:, 0], out[:, 1]

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 import trimesh
 
+import pg_traj.path_collision as path_collision_module
 from pg_traj.bvh import mesh_bvh
-from pg_traj.path_collision import collision_world, path_collision
+from pg_traj.path_collision import KernelWorld, collision_world, path_collision
 from pg_traj.triangle_grid import MAX_CELLS, grid_scratch, segment_hits_grid, triangle_grid
 
 
@@ -133,3 +134,9 @@ def test_inside_distance_on_the_cube_for_many_segments(cube_world):
     length = np.linalg.norm(b - a, axis=1)
     assert np.all(np.abs(inside - frac * length) <= 2.0 * length / n + 1e-12)
     assert np.all(inside[40:80] == 0.0)
+
+
+def test_the_kernel_positions_name_the_fields_of_kernel_world():
+    """Each position constant the kernels read the world with is the place of the field of its name."""
+    for index, name in enumerate(KernelWorld._fields):
+        assert getattr(path_collision_module, "WORLD_" + name.upper()) == index, name

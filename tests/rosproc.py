@@ -18,15 +18,21 @@ from rclpy.node import Node
 ROOT = Path(__file__).resolve().parents[1]
 
 
+_DOMAINS_USED: list[int] = []  # by this test process, oldest first
+DOMAINS = range(100, 233)  # 232 is the last whose Fast DDS ports stay under 65536
+
+
 def isolate_domain() -> int:
-    """Pick a ROS domain no process uses for this test process (kept to localhost), and set it in the
-    environment: a process of an earlier test still on a domain would be seen by this one."""
+    """Pick a ROS domain for this test process (kept to localhost) and set it in the environment: one this
+    process has not used yet (a node it made on a domain may live on until collected) and no other process
+    uses (it would be seen by this test); the one used longest ago when every domain has been used."""
     draw = random.Random(os.getpid() ^ time.time_ns())
-    domain = draw.randrange(100, 230)
-    for _ in range(20):
-        if not processes_on_domain(domain):
-            break
-        domain = draw.randrange(100, 230)
+    fresh = [d for d in DOMAINS if d not in _DOMAINS_USED]
+    candidates = draw.sample(fresh, len(fresh)) + list(_DOMAINS_USED)
+    domain = next((d for d in candidates if not processes_on_domain(d)), candidates[0])
+    if domain in _DOMAINS_USED:
+        _DOMAINS_USED.remove(domain)
+    _DOMAINS_USED.append(domain)
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return domain

@@ -71,7 +71,7 @@ def server_node(name: str):
     try:
         yield node
     finally:
-        executor.shutdown()
+        executor.shutdown(timeout_sec=5.0)
         thread.join(timeout=5)
         node.destroy_node()
         rclpy.try_shutdown(context=context)
@@ -94,7 +94,8 @@ def test_a_goal_that_sends_feedback_is_adopted_without_its_answer_or_status():
     release = threading.Event()
 
     def execute(goal_handle):
-        while not release.is_set():
+        deadline = time.monotonic() + 20.0  # an execute thread that never ends would hold the process at exit
+        while not release.is_set() and time.monotonic() < deadline:
             goal_handle.publish_feedback(ExecutePick.Feedback(phase="insert", progress=0.5, elapsed=0.1))
             time.sleep(0.1)
         goal_handle.succeed()
@@ -127,7 +128,8 @@ def test_an_unanswered_goal_is_cancelled_before_it_is_sent_again():
 
     def execute(goal_handle):
         accepted.append(bytes(goal_handle.goal_id.uuid))
-        while not goal_handle.is_cancel_requested:
+        deadline = time.monotonic() + 20.0
+        while not goal_handle.is_cancel_requested and time.monotonic() < deadline:
             time.sleep(0.05)
         goal_handle.canceled()
         return ExecutePick.Result(success=False)

@@ -58,3 +58,22 @@ def test_parallel_experiments_follow_the_core_count(monkeypatch):
     monkeypatch.setattr(bench_cli.os, "cpu_count", lambda: 16)
     assert bench_cli.default_jobs(2) == 5
     assert bench_cli.parse(["--jobs", "3"]).jobs == 3
+
+
+def test_the_physics_columns_and_the_papers_table_2(tmp_path):
+    """Every evaluation-set object whose note names a Table 2 experiment gets the paper's pickups and angles
+    beside the simulated ones; the record's physics block fills pickups, CW, CCW and tilt."""
+    manifest = bench_cli.objects_module().load_manifest()["objects"]
+    named = {e["name"]: bench_cli.paper_experiment(e) for e in manifest}
+    assert named["front_key"] == "10/10, 170, -162, 68" and named["bunny"] == "10/10, 60, -194, 145"
+    assert sum(bool(text) for text in named.values()) >= 7
+    assert bench_cli.paper_experiment({"note": "D: mug, handle"}) == ""
+    record = tmp_path / "design.json"
+    physics = {"pickups": 9, "trials_run": 10, "roll_cw_deg": 360.0, "roll_ccw_deg": -35.5, "tilt_deg": 21.0}
+    record.write_text(json.dumps({"success": True, "timing": {"physics_s": 7.5}, "physics": physics}))
+    found = bench_cli.figures(record)
+    assert (found["pickups"], found["cw_deg"], found["ccw_deg"], found["tilt_deg"]) == ("9/10", 360.0, -35.5, 21.0)
+    assert found["physics_s"] == 7.5
+    row = {"object": "front_key", **found, "paper_pickups_cw_ccw_tilt": named["front_key"]}
+    text = bench_cli.write_tables([row], tmp_path)
+    assert "| 9/10 | 360 | -35.5 | 21 | 10/10, 170, -162, 68 |" in text

@@ -125,7 +125,7 @@ def recorded_run(tmp_path_factory):
                 node.create_subscription(cls, topic, lambda data, t=topic: seen[t].append(data), qos, raw=True)
             record_pub = node.create_publisher(String, "/pg/design_record", latched)
             marker_pub = node.create_publisher(MarkerArray, "/pg/markers", 10)
-            ActionServer(node, DesignGripper, "/design_gripper", _design)  # the node holds it as a waitable
+            design_server = ActionServer(node, DesignGripper, "/design_gripper", _design)
             design_client = LockedActionClient(node, DesignGripper, "/design_gripper")
             client = LockedActionClient(node, ExecutePick, "/driver/execute_pick")
             assert client.wait_for_server(timeout_sec=30), rosproc.log_text(driver)
@@ -149,6 +149,7 @@ def recorded_run(tmp_path_factory):
             time.sleep(0.5)
             rec.send_signal(signal.SIGINT)
             rec.wait(timeout=20)
+            design_server.destroy()  # no /design_gripper left on the domain once the fixture is done
             outcome = {
                 "file": out,
                 "seen": seen,

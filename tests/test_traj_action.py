@@ -7,6 +7,7 @@ import time
 
 import pytest
 import rosproc
+from action_msgs.srv import CancelGoal
 from shapes import slotted_block
 
 from pg_core.errors import ErrorCode
@@ -134,3 +135,17 @@ def test_sigint_during_a_goal_ends_the_process_promptly_and_quietly(tmp_path):
     assert code == 0, log[-3000:]
     assert took < 5.0, f"exit took {took:.1f} s"
     assert "Traceback" not in log, log[-3000:]
+
+
+def test_a_cancel_of_a_finished_goal_is_refused_and_the_node_serves_on(traj):
+    """A cell controller that cancels a goal which has just ended gets the action's "terminated" answer, not a
+    hang or a crash, and the next goal is served."""
+    client, proc = traj
+    goal = _goal(slotted_block(), {**FAST, "traj.population": -5})  # refused at once: a goal that ends quickly
+    handle = client.send_goal_answered(goal)
+    rosproc.wait_future(handle.get_result_async(), 30, "result")
+    answer = rosproc.wait_future(handle.cancel_goal_async(), 10, "cancel answer")
+    assert answer.return_code == CancelGoal.Response.ERROR_GOAL_TERMINATED
+    assert not answer.goals_canceling
+    result, _, _ = _run(client, _goal(slotted_block(), FAST))
+    assert result.result.evaluations > 0 and proc.poll() is None

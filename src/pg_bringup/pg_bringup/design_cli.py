@@ -38,7 +38,7 @@ from pg_ros.convert import parameters_msg
 from pg_ros.node_watch import NodeWatch
 
 ACTION = "/design_gripper"
-STAGES = ("candidates", "trajectory", "topology", "verification", "execution", "record")
+STAGES = ("candidates", "trajectory", "topology", "verification", "physics", "execution", "record")
 ROOT = Path(os.environ.get("PG_ROOT", Path.cwd()))  # the repository (./pg and the Docker image set it)
 
 
@@ -288,6 +288,15 @@ def summary(result) -> None:
     for name, c in doc.get("verification", {}).items():
         value = "-" if c.get("value") is None else f"{c['value']:.4g}"
         lines.append(f"  {'PASS' if c['passed'] else 'FAIL'} {name}: {value} {c.get('unit', '')} {c.get('detail', '')}")
+    physics = doc.get("physics")
+    if physics:
+        angles = ", ".join(
+            f"{label} {physics[key]:.0f}°"
+            for key, label in (("roll_cw_deg", "roll CW"), ("roll_ccw_deg", "roll CCW"), ("tilt_deg", "tilt"))
+            if physics.get(key) is not None
+        )
+        picked = f"physics: {physics['pickups']}/{physics['trials_run']} picked up"
+        lines.append(picked + (f"; {angles}" if angles else ""))
     t = doc.get("timing", {})
     lines.append("time: " + ", ".join(f"{k.removesuffix('_s')} {v:.1f} s" for k, v in t.items() if v is not None))
     print("\n".join(lines), file=sys.stdout if result.success else sys.stderr)

@@ -47,6 +47,7 @@ class RunOutcome:
     skeleton: np.ndarray | None = None
     gripper: dict[str, Any] | None = None  # mass_kg, volume_m3, voxel_m, bbox_min/max (m), paths
     verification: dict[str, dict] = field(default_factory=dict)
+    physics: dict[str, Any] | None = None  # pg_sim.physics.protocol.PhysicsResult.to_record()
     timing: dict[str, float] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
     history: dict[str, list] = field(default_factory=dict)
@@ -143,6 +144,8 @@ def build_record(run: RunOutcome) -> tuple[dict[str, Any], dict[str, bytes | Pat
             files.update(described[1])
     if run.verification:
         record["verification"] = run.verification
+    if run.physics is not None:
+        record["physics"] = run.physics
     if run.trajectory_csv is not None and Path(run.trajectory_csv).is_file():
         files["trajectory.csv"] = Path(run.trajectory_csv)
         record["trajectory_start"] = run.trajectory_start

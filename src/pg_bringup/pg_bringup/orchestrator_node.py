@@ -2,7 +2,8 @@
 
 candidates (pg_grasp service) → trajectory (ranked candidates handed to the idle pg_traj workers in
 parallel, until ``traj.successes`` succeed or they run out) → topology (pg_topopt on the best success)
-→ verification (independent, :mod:`pg_bringup.verify`) → optionally the pick on the arm (driver) →
+→ verification (independent, :mod:`pg_bringup.verify`) → physics (the pickup in MuJoCo, :mod:`pg_sim.physics`;
+the next successful trajectory is tried when the object does not come up) → optionally the pick on the arm →
 the design record (:mod:`pg_core.record`) and its report. Feedback names the stage and its progress;
 cancel stops every stage; a failure anywhere ends with a specific reason and still writes the record.
 """
@@ -10,6 +11,7 @@ cancel stops every stage; a failure anywhere ends with a specific reason and sti
 from __future__ import annotations
 
 import json
+import shutil
 import sys
 import tempfile
 import time
@@ -57,6 +59,8 @@ from pg_ros.helper_node import helper_node, take_queued
 from pg_ros.node_params import declare_mesh_roots, declare_params, declare_roots
 from pg_ros.node_watch import NodeWatch
 from pg_ros.stage_server import GoalContext, StageServer, run_node
+from pg_sim.physics.design import DesignError, load_design
+from pg_sim.physics.protocol import simulate_design
 
 GRASP_SERVICE = "/generate_grasp_candidates"
 TOPOPT_ACTION = "/pg_topopt/optimize_topology"
@@ -177,19 +181,31 @@ class Orchestrator(Node):
             cands = self._once_more_if_lost("asking for candidates", lambda: self.stage_candidates(goal, ctx, run))
             stage = "trajectory"
             wins = self.stage_trajectory(goal, ctx, run, cands)
-            stage = "topology"
-            (best, best_traj), design = first_that_works(
-                wins,
-                lambda win: self._once_more_if_lost(
+            stages = {"name": "topology"}
+
+            def design_of(win):
+                stages["name"] = "topology"
+                design = self._once_more_if_lost(
                     "running topology", lambda: self.stage_topology(goal, ctx, run, *win, out_dir)
-                ),
-                label=lambda win: f"rank {win[0].rank}",
-                on_failure=lambda win, exc: self.get_logger().warning(
-                    f"topology failed for rank {win[0].rank} ({exc.message}); trying the next trajectory"
-                ),
-            )
-            stage = "verification"
-            self.stage_verification(ctx, run, design)
+                )
+                stages["name"] = "verification"
+                self.stage_verification(ctx, run, design)
+                stages["name"] = "physics"
+                self.stage_physics(ctx, run)
+                return design
+
+            try:
+                (best, best_traj), design = first_that_works(
+                    wins,
+                    design_of,
+                    label=lambda win: f"rank {win[0].rank}",
+                    retry=(ErrorCode.TOPOLOGY_FAILED, ErrorCode.PICKUP_FAILED),
+                    on_failure=lambda win, exc: self.get_logger().warning(
+                        f"{stages['name']} failed for rank {win[0].rank} ({exc.message}); trying the next trajectory"
+                    ),
+                )
+            finally:
+                stage = stages["name"]
             if goal.execute and run.success:
                 stage = "execution"
                 self.stage_execution(ctx, run)
@@ -389,6 +405,37 @@ class Orchestrator(Node):
         ctx.feedback(
             stage="verification", progress=1.0, detail=f"{sum(x.passed for x in checks.values())}/{len(checks)} passed"
         )
+
+    def stage_physics(self, ctx: GoalContext, run: RunOutcome) -> None:
+        """The physics check (:mod:`pg_sim.physics`) of a verified design, on its record as it would be
+        written: ``sim.trials`` pickups and the post-grasp tests. Raises PICKUP_FAILED when trial 0 (the
+        object placed as designed) does not come up, so that the next trajectory is tried. Skipped when
+        ``sim.trials`` is 0 or the design failed its verification."""
+        sim = run.params.sim
+        run.physics = None
+        if sim.trials == 0 or not run.success:
+            return
+        t = time.monotonic()
+        ctx.feedback(stage="physics", progress=0.0, detail=f"{sim.trials} pickup trial(s) in MuJoCo")
+        staging = Path(tempfile.mkdtemp(prefix="pg_physics_"))
+        try:
+            record, files = build_record(run)
+            write_record(staging / "record", record, files)
+            result = simulate_design(load_design(staging / "record", sim), sim)
+        except DesignError as exc:
+            raise PgError(ErrorCode.INTERNAL, f"the physics check could not read the design: {exc}") from exc
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)  # made above, holds only the staged copy
+        run.physics = result.to_record()
+        run.timing["physics_s"] = time.monotonic() - t
+        ctx.feedback(stage="physics", progress=1.0, detail=f"{result.pickups}/{len(result.trials)} picked up")
+        if not result.nominal_success:
+            trial = result.trials[0]
+            raise PgError(
+                ErrorCode.PICKUP_FAILED,
+                f"in the physics check the object placed as designed was not picked up ({trial.reason}; it rose "
+                f"{1000 * trial.rise:.0f} mm)",
+            )
 
     def _start_state(self, params) -> tuple[np.ndarray, str]:
         """Where the pick starts (rad, controller joint order) and where that came from: the arm's latest

@@ -13,4 +13,6 @@ QUICK_OVERRIDES: dict[str, float | int] = {
     "topopt.voxel": 0.003,  # paper: 0.002 m
     "topopt.iterations": 25,  # paper: 50
     "verify.surface_samples": 5000,
+    "sim.trials": 1,  # default 10: the placement as designed only
+    "sim.tilt_rate": 2.0,  # rad/s, default 0.5
 }

@@ -124,6 +124,27 @@ def straight_approach(q_grasp: np.ndarray, distance: float, n: int) -> np.ndarra
     return np.array(keyframes[::-1])
 
 
+PHYSICS = {
+    "pickups": 9,
+    "trials_run": 10,
+    "nominal_success": True,
+    "roll_cw_deg": 360.0,
+    "roll_ccw_deg": -212.4,
+    "tilt_deg": 65.0,
+    "trials": [
+        {"index": 0, "dx": 0.0, "dy": 0.0, "dyaw": 0.0, "success": True, "reason": "", "rise": 0.1},
+        *(
+            {"index": i, "dx": 0.001 * i / 3, "dy": -0.0005, "dyaw": 0.01, "success": True, "reason": "", "rise": 0.1}
+            for i in range(1, 9)
+        ),
+        {"index": 9, "dx": 0.0029, "dy": 0.002, "dyaw": -0.05, "success": False, "reason": "pushed away", "rise": 0.0},
+    ],
+    "sim_s": 79.3,
+    "wall_s": 7.9,
+    "decompose_s": 2.4,
+}
+
+
 def build_record(out: Path, success: bool = True) -> Path:
     """A realistic record folder. ``success=False``: the trajectory stage failed: a chosen grasp, but no
     keyframes, skeleton, gripper, trajectory or verification."""
@@ -190,6 +211,7 @@ def build_record(out: Path, success: bool = True) -> Path:
                 "bbox_mm": [lo, hi],
             },
             "verification": CHECKS,
+            "physics": PHYSICS,
             "history": {
                 "trajectory": [[e, 0.02 + math.exp(-e / 2500.0)] for e in range(0, 20001, 500)],
                 "topology": [
@@ -260,6 +282,7 @@ def test_report_has_every_section(ok_report):
     for ident in (
         "summary",
         "verification",
+        "physics",
         "view3d",
         "grasp",
         "gripper",
@@ -317,6 +340,15 @@ def test_verification_rows(ok_report):
     )
     assert verdicts(mixed) == {"ok": "PASS", "bad": "FAIL"}
     assert '<td>bad</td><td class="n">0.003</td><td class="n">5.000e-04</td><td>m</td>' in mixed
+
+
+def test_physics_rows(ok_report, failed_report):
+    _, page, _ = ok_report
+    physics = section(page, "physics")
+    assert "<td>9/10</td>" in physics and "360°" in physics and "-212°" in physics and "65°" in physics
+    trials = re.findall(r'<td class="(pass|fail)">(PASS|FAIL)</td><td>([^<]*)</td>', physics)
+    assert len(trials) == 10 and trials[-1] == ("fail", "FAIL", "pushed away")
+    assert "no physics check in this record" in section(failed_report[1], "physics")
 
 
 def test_failed_record_renders_with_its_error(failed_report):

@@ -196,7 +196,9 @@ class SimParams:
     """Physics check of a finished design in MuJoCo (pg_sim.physics): the paper's pickup trials and post-grasp
     roll and tilt tests."""
 
-    trials: int = _p(10, "1", 1, 1000, "pickup trials; trial 0 places the object exactly as designed")
+    trials: int = _p(
+        10, "1", 0, 1000, "pickup trials of the physics check (trial 0: the object placed as designed); 0: no check"
+    )
     seed: int = _p(0, "1", 0, 2**31 - 1, "random seed of the placement errors")
     place_xy: float = _p(0.003, "m", 0.0, 0.05, "placement error: uniform within +-this in x and in y")
     place_yaw: float = _p(math.radians(3.0), "rad", 0.0, math.pi, "placement error: uniform yaw within +-this")

@@ -23,6 +23,7 @@ uint16 ARM_COLLISION = 31
 uint16 TOPOLOGY_FAILED = 40
 uint16 DOMAIN_TOO_LARGE = 41
 uint16 VERIFICATION_FAILED = 50
+uint16 PICKUP_FAILED = 51  # in the physics check the design did not pick the object up as placed
 uint16 ROBOT_STATE_UNKNOWN = 60
 uint16 ROBOT_STATE_STALE = 61
 uint16 START_STATE_MISMATCH = 62

@@ -90,7 +90,7 @@ class LockedActionClient(ActionClient):
             handle = self.adopt(goal_id)
             if handle is not None:
                 return handle
-            self._unanswered_handle(goal_id).cancel_goal_async()
+            self.cancel_unanswered(goal_id)
         raise TimeoutError(f"the action server answered none of {tries} goal requests within {answer_s:g} s each")
 
     def adopt(self, goal_id) -> ClientGoalHandle | None:
@@ -107,6 +107,10 @@ class LockedActionClient(ActionClient):
             with self._race_lock:
                 self._goal_handles[bytes(goal_id.uuid)] = weakref.ref(handle)
         return handle
+
+    def cancel_unanswered(self, goal_id) -> None:
+        """Ask the server to cancel goal ``goal_id``, whose request got no answer: it may still be accepted."""
+        self._unanswered_handle(goal_id).cancel_goal_async()
 
     def _unanswered_handle(self, goal_id, stamp=None) -> ClientGoalHandle:
         """A handle for goal ``goal_id`` made here, as the server's answer would have made it."""

@@ -20,6 +20,7 @@ from pg_bringup.report.sections import (
     motion_section,
     object_name,
     parameters_section,
+    physics_section,
     summary_section,
     timing_counts_section,
     verification_section,
@@ -27,7 +28,18 @@ from pg_bringup.report.sections import (
 from pg_bringup.report.view3d import view3d_section
 from pg_core.record import REPORT_NAME
 
-SECTIONS = ("summary", "verification", "view3d", "grasp", "gripper", "motion", "convergence", "timing", "parameters")
+SECTIONS = (
+    "summary",
+    "verification",
+    "view3d",
+    "physics",
+    "grasp",
+    "gripper",
+    "motion",
+    "convergence",
+    "timing",
+    "parameters",
+)
 
 
 def _sections(view: RecordView) -> tuple[dict[str, str], bool]:
@@ -38,6 +50,7 @@ def _sections(view: RecordView) -> tuple[dict[str, str], bool]:
     return {
         "summary": summary_section(view),
         "verification": verification_section(view),
+        "physics": physics_section(view),
         "view3d": view3d,
         "grasp": grasp_section(view),
         "gripper": gripper_section(view),

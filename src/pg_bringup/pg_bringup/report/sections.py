@@ -4,6 +4,7 @@ convergence, timings and counts, parameters, files. Lengths on the page are mm (
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +37,7 @@ TIMING_STAGES = (
     ("trajectory_s", "trajectory + skeleton"),
     ("topology_s", "topology optimization"),
     ("verification_s", "verification"),
+    ("physics_s", "physics check"),
     ("execution_s", "execution (pick)"),
 )
 
@@ -123,6 +125,55 @@ def verification_table(checks: dict[str, Any]) -> str:
 
 def verification_section(view: RecordView) -> str:
     return section("Verification", verification_table(view.record.get("verification") or {}), "verification")
+
+
+def physics_section(view: RecordView) -> str:
+    """The physics check: pickups k/N, the post-grasp roll and tilt angles, and each trial's placement error
+    and outcome."""
+    physics = view.record.get("physics")
+    if not isinstance(physics, dict):
+        return section(
+            "Physics", missing("no physics check in this record (./pg simulate RECORD_DIR runs it)"), "physics"
+        )
+
+    def angle(name: str) -> str:
+        value = physics.get(name)
+        return "-" if value is None else f"{value:.0f}°"
+
+    summary = table(
+        ["pickups", "roll CW", "roll CCW", "forward tilt", "simulated", "wall clock"],
+        [
+            [
+                escape(f"{physics.get('pickups', 0)}/{physics.get('trials_run', 0)}"),
+                angle("roll_cw_deg"),
+                angle("roll_ccw_deg"),
+                angle("tilt_deg"),
+                fmt(physics.get("sim_s")) + " s",
+                fmt(physics.get("wall_s")) + " s",
+            ]
+        ],
+    )
+    rows = []
+    for trial in physics.get("trials") or []:
+        ok = trial.get("success") is True
+        rows.append(
+            [
+                escape(str(trial.get("index", ""))),
+                fmt(1000 * float(trial.get("dx", 0.0))),
+                fmt(1000 * float(trial.get("dy", 0.0))),
+                fmt(math.degrees(float(trial.get("dyaw", 0.0)))),
+                fmt(1000 * float(trial.get("rise", 0.0))),
+                ("PASS" if ok else "FAIL", "pass" if ok else "fail"),
+                escape(str(trial.get("reason", ""))),
+            ]
+        )
+    trials = table(["trial", "dx mm", "dy mm", "dyaw °", "rise mm", "result", "reason"], rows, numeric=(1, 2, 3, 4))
+    note = (
+        "<p>MuJoCo, as the paper's real-world protocol: trial 0 places the object as designed, the others within "
+        "±sim.place_xy and ±sim.place_yaw; roll and tilt from the lifted state until the object leaves (360° at "
+        "most).</p>"
+    )
+    return section("Physics", note + summary + trials, "physics")
 
 
 def grasp_section(view: RecordView) -> str:

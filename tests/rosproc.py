@@ -12,7 +12,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -88,24 +88,29 @@ def log_text(proc: subprocess.Popen) -> str:
 
 
 @contextmanager
-def client_node(name: str = "test_client"):
+def client_node(name: str = "test_client", threads: int = 1):
     """A node in its own context, spun by a SingleThreadedExecutor in a background thread.
 
     Not rclpy's MultiThreadedExecutor: measured here with one 125 Hz subscription that relays each message,
     it took a whole core and still delivered only 61 msg/s with gaps up to 0.46 s, while the single-threaded
     one keeps 125 msg/s at 12 % CPU with gaps under 12 ms. The tests wait on futures from their own thread,
-    so no callback needs another to run beside it."""
+    so no callback needs another to run beside it. ``threads`` > 1: a MultiThreadedExecutor, for a node whose
+    callbacks wait (an action server's execute callback that waits for a cancel)."""
     context = rclpy.Context()
     rclpy.init(context=context)
     node = Node(f"{name}_{os.getpid()}", context=context)
-    executor = SingleThreadedExecutor(context=context)
+    executor = (
+        SingleThreadedExecutor(context=context)
+        if threads == 1
+        else MultiThreadedExecutor(num_threads=threads, context=context)
+    )
     executor.add_node(node)
     thread = threading.Thread(target=executor.spin, daemon=True)
     thread.start()
     try:
         yield node
     finally:
-        executor.shutdown()
+        executor.shutdown(timeout_sec=5.0)
         thread.join(timeout=5)
         node.destroy_node()
         rclpy.try_shutdown(context=context)

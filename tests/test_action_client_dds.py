@@ -3,17 +3,13 @@ client it has not matched yet, is found on the server's status topic and followe
 
 from __future__ import annotations
 
-import contextlib
 import threading
 import time
 
 import pytest
-import rclpy
 import rosproc
 from rclpy.action import ActionServer, CancelResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
-from rclpy.node import Node
 
 from pg_msgs.action import ExecutePick
 from pg_ros.action_client import LockedActionClient
@@ -57,26 +53,6 @@ def test_a_goal_runs_to_its_result_whether_or_not_its_answer_arrives(client_clas
             server.destroy()
 
 
-@contextlib.contextmanager
-def server_node(name: str):
-    """A node in a context of its own, spun by several threads: an execute callback that waits blocks only
-    its own thread, so cancel requests are still served."""
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = Node(name, context=context)
-    executor = MultiThreadedExecutor(num_threads=4, context=context)
-    executor.add_node(node)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
-    try:
-        yield node
-    finally:
-        executor.shutdown(timeout_sec=5.0)
-        thread.join(timeout=5)
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-
-
 class _DeafAndBlind(_Deaf):
     """Hears neither the answers to its goal requests nor the server's status topic: only feedback."""
 
@@ -101,7 +77,8 @@ def test_a_goal_that_sends_feedback_is_adopted_without_its_answer_or_status():
         goal_handle.succeed()
         return ExecutePick.Result(success=True, duration=2.5)
 
-    with server_node("adopt_feedback_server") as serving, rosproc.client_node("adopt_feedback") as node:
+    serving_node = rosproc.client_node("adopt_feedback_server", threads=4)
+    with serving_node as serving, rosproc.client_node("adopt_feedback") as node:
         server = ActionServer(
             serving, ExecutePick, "/adopt_feedback_test", execute, callback_group=ReentrantCallbackGroup()
         )
@@ -138,7 +115,7 @@ def test_an_unanswered_goal_is_cancelled_before_it_is_sent_again():
         cancelled.set()
         return CancelResponse.ACCEPT
 
-    with server_node("adopt_cancel_server") as serving, rosproc.client_node("adopt_cancel") as node:
+    with rosproc.client_node("adopt_cancel_server", threads=4) as serving, rosproc.client_node("adopt_cancel") as node:
         server = ActionServer(
             serving,
             ExecutePick,

@@ -107,7 +107,7 @@
       tilt_rate: 0.5  # rad/s [0.01, 10.0]: rotation rate of the roll and tilt tests (slow: quasi-static)
       max_angle: 6.283185307179586  # rad [0.0, 12.566370614359172]: the roll and tilt tests stop at this angle
       timestep: 0.002  # s [0.0001, 0.01]: MuJoCo time step
-      settle_time: 1.0  # s [0.1, 10.0]: hold after the lift; success is judged over its last second
+      settle_time: 2.0  # s [0.1, 10.0]: hold after the lift; success is judged over its last second (the object may reseat first)
       drift_tolerance: 0.003  # m [0.0, 0.1]: success: the object moves less than this relative to the gripper while settling
       leave_distance: 0.05  # m [0.0001, 1.0]: roll/tilt: the object has left once its centre moved this far in the gripper
       body_mu: 0.3  # 1 [0.0, 5.0]: friction of the printed body (ABS) on the object

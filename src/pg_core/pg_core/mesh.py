@@ -14,6 +14,7 @@ import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import manifold3d
 import numpy as np
 import trimesh
 
@@ -380,6 +381,18 @@ def mesh_hash(mesh: trimesh.Trimesh) -> str:
     digest.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
     digest.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
     return digest.hexdigest()
+
+
+def to_manifold(mesh: trimesh.Trimesh) -> manifold3d.Manifold:
+    """A closed trimesh as a manifold3d solid (double precision vertices); ValueError when it is not a
+    manifold."""
+    # Fresh writeable copies: nanobind refuses trimesh's read-only cached arrays.
+    vertices = np.array(mesh.vertices, dtype=np.float64, order="C", copy=True)
+    faces = np.array(mesh.faces, dtype=np.uint64, order="C", copy=True)
+    solid = manifold3d.Manifold(manifold3d.Mesh64(vert_properties=vertices, tri_verts=faces))
+    if solid.status() != manifold3d.Error.NoError:
+        raise ValueError(f"mesh is not a manifold: {solid.status()}")
+    return solid
 
 
 def up_axis_rotation(up: str) -> np.ndarray:

@@ -205,7 +205,9 @@ class SimParams:
     tilt_rate: float = _p(0.5, "rad/s", 0.01, 10.0, "rotation rate of the roll and tilt tests (slow: quasi-static)")
     max_angle: float = _p(2 * math.pi, "rad", 0.0, 4 * math.pi, "the roll and tilt tests stop at this angle")
     timestep: float = _p(0.002, "s", 1e-4, 0.01, "MuJoCo time step")
-    settle_time: float = _p(1.0, "s", 0.1, 10.0, "hold after the lift; success is judged over its last second")
+    settle_time: float = _p(
+        2.0, "s", 0.1, 10.0, "hold after the lift; success is judged over its last second (the object may reseat first)"
+    )
     drift_tolerance: float = _p(
         0.003, "m", 0.0, 0.1, "success: the object moves less than this relative to the gripper while settling"
     )

@@ -1,5 +1,5 @@
-"""Convex pieces of meshes: the gripper's inner boxes, the pads' hulls, the cache, and the physics block
-written into a record."""
+"""Convex pieces of meshes: the gripper's inner boxes, the object's surface prisms, the pads' pieces, the cache,
+and the physics block written into a record."""
 
 from __future__ import annotations
 
@@ -55,7 +55,7 @@ def test_keep_out_leaves_the_cells_next_to_a_pad_empty_and_the_cache_repeats_the
     assert list((decompose.cache_dir() / "physics").glob("boxes-*.npz")), "nothing was cached"
 
 
-def test_component_hulls_and_a_convex_mesh_is_one_part():
+def test_component_hulls_one_per_pad():
     pads = trimesh.util.concatenate(
         [
             trimesh.creation.box(extents=(0.008, 0.004, 0.008), transform=trimesh.transformations.translation_matrix(t))
@@ -63,8 +63,57 @@ def test_component_hulls_and_a_convex_mesh_is_one_part():
         ]
     )
     assert len(decompose.component_hulls(pads)) == 2
-    parts = decompose.convex_parts(trimesh.creation.box(extents=(0.01, 0.02, 0.03)))
-    assert len(parts) == 1 and len(parts[0]) == 8
+
+
+def wedge(angle_deg: float) -> trimesh.Trimesh:
+    """A prism 30 mm long (x) whose cross-section is an isosceles triangle with an apex angle ``angle_deg``
+    (sharp edge along x at z = 0), 20 mm tall, metres."""
+    half = 0.02 * np.tan(np.radians(angle_deg) / 2)
+    section = np.array([[0.0, 0.0], [-half, 0.02], [half, 0.02]])
+    vertices = np.array([[x, y, z] for x in (0.0, 0.03) for y, z in section])
+    return trimesh.convex.convex_hull(vertices)
+
+
+@pytest.mark.parametrize("mesh", [notched_block(), wedge(20.0), trimesh.creation.annulus(0.01, 0.02, 0.004)])
+def test_surface_prisms_lie_inside_the_mesh_and_their_outer_faces_are_its_faces(mesh):
+    prisms = decompose.surface_prisms(mesh)
+    assert len(prisms) == len(mesh.faces)
+    outer = np.array([prism[:3] for prism in prisms])
+    np.testing.assert_allclose(np.sort(outer.reshape(-1, 3), axis=0), np.sort(mesh.triangles.reshape(-1, 3), axis=0))
+    inner = np.vstack([prism[3:] for prism in prisms])
+    # The inner corners lie inside, or within the minimum depth of the surface at a sharp edge.
+    distance = trimesh.proximity.ProximityQuery(mesh).signed_distance(inner)  # positive inside
+    assert distance.min() > -1.5 * decompose.PRISM_MIN_DEPTH, "a prism stands out of the mesh"
+    depths = np.linalg.norm(np.vstack([prism[3:] - prism[:3] for prism in prisms]), axis=1)
+    assert depths.max() <= decompose.PRISM_DEPTH + 1e-12
+    # The annulus is 4 mm tall and its wall 10 mm thick: the prisms of its flat faces reach 40 % of the 4 mm
+    # behind them, those of its curved walls the full depth.
+    if len(mesh.faces) > 200:
+        flat = np.abs(mesh.face_normals[:, 2]) > 0.99
+        depth_of_face = depths.reshape(-1, 3).max(axis=1)
+        np.testing.assert_allclose(depth_of_face[flat], 0.4 * 0.004, rtol=0.02)
+        np.testing.assert_allclose(depth_of_face[~flat], decompose.PRISM_DEPTH, rtol=0.02)
+
+
+def test_convex_pieces_of_a_convex_pad_is_its_hull_and_a_curved_seat_is_cut_until_it_hugs_the_pad():
+    box_pad = trimesh.creation.box(extents=(0.008, 0.004, 0.008))
+    (only,) = decompose.convex_pieces(box_pad)
+    assert len(only) == 8
+    # A pad seated on a 20 mm ball: a 10 x 10 x 4 mm block with the ball's cap taken out of its top face.
+    seat = trimesh.creation.box(extents=(0.01, 0.01, 0.004)).difference(
+        trimesh.creation.icosphere(subdivisions=4, radius=0.01).apply_translation((0, 0, 0.002 + 0.01 - 0.0015))
+    )
+    hull_gap = decompose.concavity(np.asarray(seat.vertices), np.asarray(seat.faces)).depth
+    assert hull_gap > 1e-3, "the seat is not hollow enough for the test"
+    pieces = decompose.convex_pieces(seat)
+    assert 2 <= len(pieces) <= 2**decompose.PIECE_MAX_SPLITS
+    ball_centre = np.array([0, 0, 0.002 + 0.01 - 0.0015])
+    for piece in pieces:
+        samples = trimesh.convex.convex_hull(piece).sample(500, seed=1)
+        # No piece's hull reaches into the ball deeper than about the tolerance (what would push the object); it
+        # is checked at ten points of each hull face, so a hull may stand a little further out between them.
+        assert np.linalg.norm(samples - ball_centre, axis=1).min() > 0.01 - 1.5 * decompose.PIECE_GAP
+    assert sum(trimesh.convex.convex_hull(piece).volume for piece in pieces) == pytest.approx(seat.volume, rel=0.1)
 
 
 def test_the_physics_block_replaces_one_key_and_leaves_the_rest(tmp_path):

@@ -18,22 +18,12 @@ import trimesh
 from scipy import ndimage, optimize, spatial
 from skimage import measure
 
+from pg_core.mesh import to_manifold
 from pg_topopt.mount import MountSpec, add_mount, plate
 from pg_topopt.swept import SdfGrid
 
 SMOOTH_SIGMA = 0.8  # voxels: removes the voxel staircase, keeps features of 2 voxels
 SPHERE_SEGMENTS = 32
-
-
-def to_manifold(mesh: trimesh.Trimesh) -> mf.Manifold:
-    """trimesh → manifold3d (double precision vertices)."""
-    # Fresh writeable copies: nanobind refuses trimesh's read-only cached arrays.
-    verts = np.array(mesh.vertices, dtype=np.float64, order="C", copy=True)
-    faces = np.array(mesh.faces, dtype=np.uint64, order="C", copy=True)
-    m = mf.Manifold(mf.Mesh64(vert_properties=verts, tri_verts=faces))
-    if m.status() != mf.Error.NoError:
-        raise ValueError(f"mesh is not a manifold: {m.status()}")
-    return m
 
 
 # m: edges shorter than this are collapsed before leaving manifold3d, so that the float32 millimetre

@@ -11,6 +11,7 @@ import trimesh
 from cases import front_face_case
 
 from pg_core.errors import ErrorCode, PgError
+from pg_core.mesh import to_manifold
 from pg_topopt import export, mount, refine
 from pg_topopt.pipeline import design_gripper
 from pg_topopt.swept import sample_trajectory
@@ -66,7 +67,7 @@ def test_mount_holes_are_present(small_case):
     case, res, _ = small_case
     spec = mount.MountSpec.from_params(case.params.topopt)
     assert not res.mesh.contains(mount.hole_probes(spec)).any()
-    body = refine.to_manifold(res.mesh)
+    body = to_manifold(res.mesh)
     top = float(res.mesh.bounds[1, 2])
     assert (body ^ mount.cutters(spec, top)).volume() < 1e-10  # nothing left inside any hole
     plate_left = (body ^ mount.plate(spec)).volume()
@@ -130,5 +131,5 @@ def test_stop_returns_the_design_so_far(tmp_path):
 
 def test_mesh_conversions_round_trip():
     m = trimesh.creation.icosphere(2, 0.01)
-    back = refine.to_trimesh(refine.to_manifold(m))
-    assert back.volume == pytest.approx(m.volume) and isinstance(refine.to_manifold(m), mf.Manifold)
+    back = refine.to_trimesh(to_manifold(m))
+    assert back.volume == pytest.approx(m.volume) and isinstance(to_manifold(m), mf.Manifold)

@@ -5,33 +5,41 @@
   39 000-face body on these machines), while boxes of a voxel grid are exact at the grid's resolution and take
   about a second. The grid keeps the cells whose centre lies inside the mesh (ray parity along z), then
   merges them greedily into as few boxes as it can (runs along x, then rows along y, then slabs along z).
-- :func:`convex_parts`: any closed mesh (the object) as convex hulls: one hull when the mesh is nearly convex,
-  else CoACD's decomposition.
-- :func:`component_hulls`: one hull per connected component (the pads, which are convex by construction).
+- :func:`surface_prisms`: any closed mesh (the object) as a shell of one thin prism per face, exact on the
+  surface. An approximate convex decomposition was tried first: CoACD's hulls at its default concavity
+  threshold (0.05) stood 2.4-3.7 mm proud of mugs, bowls and toys where the pads seat, and still 0.8 mm at
+  0.01 (100 hulls, 14 s for a mug), so the designed insert pushed the object away in simulation.
+- :func:`convex_pieces`: the pads, cut by planes until each piece's hull hugs it.
+- :func:`component_hulls`: one hull per connected component (where the pads lie, for :func:`voxel_boxes`).
 
-Every decomposition is cached on disk (``pg_core.cache.cache_dir()/physics``) under the SHA-256 of the
-mesh's vertex and face arrays and the decomposition's settings, written atomically like the collision world
-of the trajectory stage, so a second run on the same object or gripper pays nothing. Units are those of the
-mesh given (the callers pass metres).
+The gripper's boxes are cached on disk (``pg_core.cache.cache_dir()/physics``) under the SHA-256 of the
+mesh's vertex and face arrays and the settings, written atomically like the collision world of the
+trajectory stage; the prisms and the pad pieces take a fraction of a second and are not cached. Units are
+those of the mesh given (the callers pass metres).
 """
 
 from __future__ import annotations
 
 import hashlib
+import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
+import manifold3d
 import numpy as np
 import trimesh
+from scipy import spatial
 
 from pg_core.cache import cache_dir
-from pg_core.mesh import mesh_hash
+from pg_core.mesh import mesh_hash, to_manifold
 
 CACHE_VERSION = 3
-CONVEX_VOLUME_RATIO = 0.97  # a mesh holding this much of its hull's volume is treated as convex
-COACD_THRESHOLD = 0.05  # CoACD's concavity threshold (its default): hulls deviate by about 5 % of the size
-COACD_MAX_HULLS = 32
-COACD_MAX_FACES = 4000  # larger meshes are decimated before CoACD, whose time grows with the face count
+PRISM_DEPTH = 0.002  # m: how far each face's prism reaches into the object
+PRISM_THICKNESS_SHARE = 0.4  # of the thickness behind a face: a prism never pokes out of a thin wall's far side
+PRISM_MIN_DEPTH = 2e-5  # m: a prism is never flat (MuJoCo needs a volume)
+PIECE_GAP = 1e-4  # m: how far a pad piece's hull may stand proud of the piece
+PIECE_MAX_SPLITS = 6  # cuts: at most 64 pieces per pad
 
 
 def _cache_path(kind: str, mesh: trimesh.Trimesh, *settings: object) -> Path:
@@ -171,37 +179,127 @@ def component_hulls(mesh: trimesh.Trimesh) -> list[np.ndarray]:
     return [np.asarray(part.convex_hull.vertices, dtype=float) for part in parts]
 
 
-def convex_parts(mesh: trimesh.Trimesh) -> list[np.ndarray]:
-    """Convex pieces of the closed ``mesh`` as vertex arrays: its hull when the mesh fills at least
-    :data:`CONVEX_VOLUME_RATIO` of it, else CoACD's hulls (threshold :data:`COACD_THRESHOLD`, at most
-    :data:`COACD_MAX_HULLS`), cached by the mesh's hash."""
-    hull = mesh.convex_hull
-    if mesh.is_volume and mesh.volume >= CONVEX_VOLUME_RATIO * hull.volume:
-        return [np.asarray(hull.vertices, dtype=float)]
-    path = _cache_path("coacd", mesh, COACD_THRESHOLD, COACD_MAX_HULLS, COACD_MAX_FACES)
-    cached = _load(path)
-    if cached is not None:
-        return [cached["vertices"][cached["owner"] == index] for index in range(int(cached["count"]))]
-    import coacd
+def surface_prisms(mesh: trimesh.Trimesh, max_depth: float = PRISM_DEPTH) -> list[np.ndarray]:
+    """The closed ``mesh`` as a shell of convex prisms, one per face: the face and a copy of its corners moved
+    inward along the face normal, each corner by ``max_depth`` or :data:`PRISM_THICKNESS_SHARE` of the
+    mesh's thickness behind it along that normal (a ray measures it), whichever is less, and at least
+    :data:`PRISM_MIN_DEPTH`. Each prism is (6, 3) vertices.
 
-    source = mesh
-    if len(mesh.faces) > COACD_MAX_FACES:
+    Their outer faces are the mesh's faces, so the shell is exact where anything touches the object, whatever
+    its concavities (handles, bowls, holes); the interior is left empty, which nothing reaches unless it
+    pushes ``max_depth`` into the object. Measuring the thickness at each corner keeps the prisms inside at
+    sharp edges, where a face's prism of uniform depth would stand out of the neighbouring face (a wedge's
+    prisms pushed the gripper's body away by a millimetre). Faces of no area are left out."""
+    size = float(np.max(mesh.extents))
+    keep = mesh.area_faces > (1e-6 * size) ** 2
+    normals = mesh.face_normals[keep]
+    triangles = mesh.triangles[keep]
+    centroids = triangles.mean(axis=1, keepdims=True)
+    # Ray origins a hair inside each corner (towards the centroid and below the face), so that a ray does not
+    # start on the edges it belongs to.
+    corners = (triangles + 1e-4 * (centroids - triangles) - 1e-7 * size * normals[:, None, :]).reshape(-1, 3)
+    directions = -np.repeat(normals, 3, axis=0)
+    locations, ray_index, _ = mesh.ray.intersects_location(corners, directions, multiple_hits=False)
+    thickness = np.full(len(corners), np.inf)
+    np.minimum.at(thickness, ray_index, np.linalg.norm(locations - corners[ray_index], axis=1))
+    depth = np.clip(PRISM_THICKNESS_SHARE * thickness, PRISM_MIN_DEPTH, max_depth).reshape(-1, 3)
+    inner = triangles - normals[:, None, :] * depth[:, :, None]
+    return list(np.concatenate([triangles, inner], axis=1))
+
+
+# Barycentric weights of the points of each hull face that :func:`concavity` measures: the corners, the edge
+# midpoints, the centroid and the points halfway from the centroid to each corner.
+_FACE_POINTS = np.array(
+    [
+        [1, 0, 0],
+        [0, 1, 0],
+        [0, 0, 1],
+        [0.5, 0.5, 0],
+        [0, 0.5, 0.5],
+        [0.5, 0, 0.5],
+        [1 / 3, 1 / 3, 1 / 3],
+        [2 / 3, 1 / 6, 1 / 6],
+        [1 / 6, 2 / 3, 1 / 6],
+        [1 / 6, 1 / 6, 2 / 3],
+    ]
+)
+
+
+@dataclass(frozen=True)
+class Concavity:
+    """How far the convex hull of a closed surface stands proud of it: ``depth`` (its units) is the largest
+    distance from a point of the hull's faces to the surface, and ``deepest`` the point of the surface
+    nearest that hull point (the floor of the deepest hollow); ``hull_vertices`` are the hull's."""
+
+    depth: float
+    deepest: np.ndarray
+    hull_vertices: np.ndarray
+
+
+def concavity(vertices: np.ndarray, faces: np.ndarray) -> Concavity:
+    """The :class:`Concavity` of a closed surface, measured at ten points of each face of its hull."""
+    surface = trimesh.Trimesh(vertices, faces, process=False)
+    hull = spatial.ConvexHull(vertices)
+    points = np.einsum("pk,fkd->fpd", _FACE_POINTS, vertices[hull.simplices]).reshape(-1, 3)
+    nearest, distance, _ = trimesh.proximity.closest_point(surface, points)
+    farthest = int(np.argmax(distance))
+    return Concavity(float(distance[farthest]), nearest[farthest], vertices[hull.vertices])
+
+
+def _solid_concavity(solid: manifold3d.Manifold) -> Concavity | None:
+    surface = solid.to_mesh64()
+    try:
+        return concavity(
+            np.asarray(surface.vert_properties, dtype=float)[:, :3], np.asarray(surface.tri_verts, dtype=np.int64)
+        )
+    except spatial.QhullError:  # a flat sliver or nothing: nothing to collide with
+        return None
+
+
+def _best_cut(solid: manifold3d.Manifold, measure: Concavity) -> list[tuple[manifold3d.Manifold, Concavity]]:
+    """The two halves of ``solid`` cut through its deepest hollow point across one of its principal axes:
+    the axis whose halves have the shallower deeper hollow."""
+    points = measure.hull_vertices
+    axes = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)[2]
+    best: list[tuple[manifold3d.Manifold, Concavity]] = []
+    best_depth = math.inf
+    for axis in axes:
+        halves = []
+        for half in solid.split_by_plane(tuple(map(float, axis)), float(axis @ measure.deepest)):
+            half_measure = None if half.is_empty() else _solid_concavity(half)
+            if half_measure is not None:
+                halves.append((half, half_measure))
+        depth = max((m.depth for _, m in halves), default=math.inf)
+        if len(halves) == 2 and depth < best_depth:
+            best, best_depth = halves, depth
+    return best
+
+
+def convex_pieces(
+    mesh: trimesh.Trimesh, gap_tolerance: float = PIECE_GAP, max_depth: int = PIECE_MAX_SPLITS
+) -> list[np.ndarray]:
+    """Convex pieces (vertex arrays) of each connected component of ``mesh`` whose hulls stand at most
+    ``gap_tolerance`` (m) proud of the piece (:func:`concavity`): a piece is cut in two through its deepest
+    hollow point, across the principal axis that leaves the shallower hollows, until that holds or after
+    ``max_depth`` cuts. A component that is not a closed manifold is taken as its hull.
+
+    Made for the pads, whose faces are shaped to the object they touch: a concave pad's hull would fill the
+    hollow that seats the object and push it away (0.8 mm into a mug's side)."""
+    pieces: list[np.ndarray] = []
+    stack: list[tuple[manifold3d.Manifold, Concavity, int]] = []
+    for component in mesh.split(only_watertight=False) if len(mesh.faces) else []:
         try:
-            source = mesh.simplify_quadric_decimation(face_count=COACD_MAX_FACES)
-        except (ImportError, ValueError):  # no decimation backend: decompose the full mesh (slower)
-            source = mesh
-    coacd.set_log_level("error")
-    result = coacd.run_coacd(
-        coacd.Mesh(np.asarray(source.vertices, dtype=float), np.asarray(source.faces, dtype=np.int64)),
-        threshold=COACD_THRESHOLD,
-        max_convex_hull=COACD_MAX_HULLS,
-        seed=0,
-    )
-    hulls = [np.asarray(vertices, dtype=float) for vertices, _ in result]
-    _store(
-        path,
-        vertices=np.vstack(hulls),
-        owner=np.concatenate([np.full(len(h), index) for index, h in enumerate(hulls)]),
-        count=np.array(len(hulls)),
-    )
-    return hulls
+            solid = to_manifold(component)
+        except ValueError:
+            pieces.append(np.asarray(component.convex_hull.vertices, dtype=float))
+            continue
+        measure = _solid_concavity(solid)
+        if measure is not None:
+            stack.append((solid, measure, 0))
+    while stack:
+        solid, measure, depth = stack.pop()
+        halves = [] if depth >= max_depth or measure.depth <= gap_tolerance else _best_cut(solid, measure)
+        if not halves:
+            pieces.append(measure.hull_vertices)
+        stack.extend((half, half_measure, depth + 1) for half, half_measure in halves)
+    return pieces

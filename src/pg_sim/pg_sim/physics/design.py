@@ -7,10 +7,11 @@ Read from a record folder (``design.json``, ``object.stl``, ``gripper.stl``, ``g
   ``parameters.scene.floor_z``; its mass is ``parameters.topopt.object_mass`` (what the gripper was designed
   to carry; the bench's manifest sets it from the object's volume and material), or its volume ×
   ``sim.object_density`` when the record has none; its centre of mass and inertia are those of the mesh at
-  uniform density. Collision: :func:`pg_sim.physics.decompose.convex_parts`.
+  uniform density. Collision: :func:`pg_sim.physics.decompose.surface_prisms`.
 - the **gripper**: ``gripper.stl`` and ``gripper_pads.stl`` (millimetres, ``tool0`` frame) fixed to the flange.
   The body collides as boxes inside it on a grid of half its design voxel (``gripper.voxel_mm``), the pads as
-  their exact convex hulls, and the body's cells next to a pad are left to the pad.
+  convex pieces that hug them (:func:`pg_sim.physics.decompose.convex_pieces`), and the body's cells next to a
+  pad are left to the pad.
 - **friction**: the pads at ``grasp.mu``, the coefficient the grasp's stability was designed for (the paper
   prints them in a rubber-like material, TangoBlackPlus, for that reason); the printed body at ``sim.body_mu``
   (0.3: ABS or PLA on a plastic or painted part is 0.2-0.4); the floor at ``sim.floor_mu`` (0.4: a plastic
@@ -34,7 +35,7 @@ import trimesh
 from pg_core.params import SimParams
 from pg_core.robot import JOINT_NAMES, UR5
 from pg_core.transforms import pose_to_matrix
-from pg_sim.physics.decompose import component_hulls, convex_parts, voxel_boxes
+from pg_sim.physics.decompose import component_hulls, convex_pieces, surface_prisms, voxel_boxes
 from pg_sim.physics.scene import FreeBody, Part, SceneSpec, box, hull
 
 PICKUP_PHASES = ("approach", "insert", "lift")
@@ -143,24 +144,24 @@ def load_design(folder: str | Path, params: SimParams | None = None, robot: UR5 
 
 
 def mesh_free_body(mesh: trimesh.Trimesh, mass: float, pose: np.ndarray) -> FreeBody:
-    """The object as a free body: its convex pieces, ``mass`` (kg) and the centre of mass and inertia of the
+    """The object as a free body: its surface prisms, ``mass`` (kg) and the centre of mass and inertia of the
     mesh at the uniform density that gives that mass (object frame)."""
     volume = abs(float(mesh.volume))
     if volume <= 0:
         raise DesignError("the object mesh encloses no volume")
     properties = mesh.mass_properties  # at density 1: mass = volume
     inertia = np.asarray(properties["inertia"], dtype=float) * (mass / volume)
-    parts = [hull(vertices, 0.0, "object") for vertices in convex_parts(mesh)]
+    parts = [hull(vertices, 0.0, "object") for vertices in surface_prisms(mesh)]
     return FreeBody(
         parts=parts, mass=mass, com=np.asarray(properties["center_mass"], dtype=float), inertia=inertia, pose=pose
     )
 
 
 def gripper_parts(design: Design) -> list[Part]:
-    """The gripper's collision parts in the tool0 frame: the pads' hulls and the body's voxel boxes."""
+    """The gripper's collision parts in the tool0 frame: the pads' convex pieces and the body's voxel boxes."""
     pads = component_hulls(design.pads_mesh)
     boxes = voxel_boxes(design.gripper_mesh, design.voxel / CELLS_PER_VOXEL, keep_out=pads)
-    parts = [hull(vertices, design.pad_mu, "pad") for vertices in pads]
+    parts = [hull(vertices, design.pad_mu, "pad") for vertices in convex_pieces(design.pads_mesh)]
     parts += [box(row[:3], row[3:], design.body_mu, "body") for row in boxes]
     return parts
 

@@ -99,7 +99,9 @@ def _geom_xml(part: Part, name: str, index: int, contype: int, conaffinity: int,
     )
     if part.vertices is not None:
         mesh = f"{name}_mesh{index}"
-        return f'<mesh name="{mesh}" vertex="{_fmt(part.vertices)}"/>', f'<geom type="mesh" mesh="{mesh}" {common}/>'
+        # The geoms have no mass (density 0); "shell" only spares thin prisms MuJoCo's minimum-volume check.
+        asset = f'<mesh name="{mesh}" inertia="shell" vertex="{_fmt(part.vertices)}"/>'
+        return asset, f'<geom type="mesh" mesh="{mesh}" {common}/>'
     return "", f'<geom type="box" pos="{_fmt(part.center)}" size="{_fmt(part.half_size)}" {common}/>'
 
 
@@ -134,7 +136,7 @@ def model_xml(spec: SceneSpec) -> str:
   <compiler angle="radian" boundmass="1e-6" boundinertia="1e-12"/>
   <option timestep="{spec.timestep:.9g}" gravity="0 0 {-GRAVITY}" cone="elliptic" impratio="{IMPRATIO}"
           noslip_iterations="{NOSLIP_ITERATIONS}" integrator="implicitfast"/>
-  <size memory="64M"/>
+  <size memory="256M"/>
   <asset>
     {newline.join(a for a in assets if a)}
   </asset>

@@ -1,4 +1,5 @@
-"""The on-disk caches: the project's folder (geodesic tables, culling grids) and numba's compiled kernels.
+"""The on-disk caches: the project's folder (geodesic tables, culling grids, the physics check's boxes) and
+numba's compiled kernels.
 
 The kernels go to a folder named after the sources they are compiled from. numba checks a cached function
 against the time stamp of its own file only, while a kernel carries the code of every jitted function it
@@ -16,6 +17,8 @@ import os
 import re
 from pathlib import Path
 
+import numpy as np
+
 PACKAGES = ("pg_traj", "pg_topopt")  # the packages whose modules are compiled by numba with cache=True
 _IMPORTS_NUMBA = re.compile(rb"^\s*(import|from) numba\b", re.MULTILINE)
 _configured: Path | None = None
@@ -24,6 +27,28 @@ _configured: Path | None = None
 def cache_dir() -> Path:
     """Folder of the on-disk cache: ``$PG_CACHE_DIR`` or ``~/.cache/passive-gripper``."""
     return Path(os.environ.get("PG_CACHE_DIR", Path.home() / ".cache" / "passive-gripper"))
+
+
+def load_cached(name: str) -> dict[str, np.ndarray] | None:
+    """Arrays stored under ``name`` (a file name without ``.npz``, may hold folders) in the cache, or None."""
+    path = cache_dir() / f"{name}.npz"
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path) as data:
+            return {key: data[key] for key in data.files}
+    except (OSError, ValueError):  # a truncated or foreign file: rebuild it
+        return None
+
+
+def store_cached(name: str, **arrays: np.ndarray) -> None:
+    """Write arrays atomically under ``name`` (a crash never leaves a half-written entry that a later run
+    would trust)."""
+    path = cache_dir() / f"{name}.npz"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
 
 
 def sources_key(packages: tuple[str, ...] = PACKAGES) -> str:

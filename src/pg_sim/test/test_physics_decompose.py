@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from pg_core.cache import cache_dir
 from pg_sim.physics import decompose
 from pg_sim.physics.record_io import write_physics_block
 
@@ -52,7 +53,7 @@ def test_keep_out_leaves_the_cells_next_to_a_pad_empty_and_the_cache_repeats_the
     assert not overlap.any(), "a body box overlaps the pad's region"
     again = decompose.voxel_boxes(mesh, 0.004, keep_out=[pad])
     np.testing.assert_array_equal(first, again)
-    assert list((decompose.cache_dir() / "physics").glob("boxes-*.npz")), "nothing was cached"
+    assert list((cache_dir() / "physics").glob("boxes-*.npz")), "nothing was cached"
 
 
 def test_component_hulls_one_per_pad():

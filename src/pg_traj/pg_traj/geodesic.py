@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
 import time
 from dataclasses import dataclass
 
@@ -35,7 +34,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 from skimage.measure import marching_cubes
 
-from pg_core.cache import cache_dir
+from pg_core.cache import load_cached, store_cached
 from pg_core.mesh import mesh_hash
 from pg_traj.bvh import mesh_bvh, signed_distance_grid
 
@@ -51,27 +50,6 @@ def cache_key(mesh: trimesh.Trimesh, *params: object) -> str:
     digest = hashlib.sha256(mesh_hash(mesh).encode())
     digest.update(repr((CACHE_VERSION, *params)).encode())
     return digest.hexdigest()[:24]
-
-
-def load_cached(name: str) -> dict[str, np.ndarray] | None:
-    """Arrays stored under ``name`` in the cache, or None."""
-    path = cache_dir() / f"{name}.npz"
-    if not path.is_file():
-        return None
-    try:
-        with np.load(path) as data:
-            return {k: data[k] for k in data.files}
-    except (OSError, ValueError):  # a truncated or foreign file: rebuild it
-        return None
-
-
-def store_cached(name: str, **arrays: np.ndarray) -> None:
-    """Write arrays atomically under ``name`` (a crash never leaves a half-written entry)."""
-    folder = cache_dir()
-    folder.mkdir(parents=True, exist_ok=True)
-    tmp = folder / f".{name}.{os.getpid()}.tmp.npz"
-    np.savez(tmp, **arrays)
-    os.replace(tmp, folder / f"{name}.npz")
 
 
 @dataclass

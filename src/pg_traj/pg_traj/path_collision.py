@@ -30,8 +30,9 @@ import numba as nb
 import numpy as np
 import trimesh
 
+from pg_core.cache import load_cached, store_cached
 from pg_traj.bvh import Bvh, is_inside, mesh_bvh, signed_distance_grid
-from pg_traj.geodesic import MAX_VERTICES, MC_VOXEL, OffsetSurface, cache_key, load_cached, offset_surface, store_cached
+from pg_traj.geodesic import MAX_VERTICES, MC_VOXEL, OffsetSurface, cache_key, offset_surface
 from pg_traj.triangle_grid import TriangleGrid, grid_scratch, segment_hits_grid, triangle_grid
 
 GRID_STEP = 0.002  # m, culling grid spacing

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from pg_traj import geodesic
+from pg_core.cache import cache_dir
 from pg_traj.geodesic import graph_edges, offset_surface
 
 R = 0.05
@@ -75,7 +75,7 @@ def test_cache_round_trip(tmp_path, monkeypatch):
     # Another offset is another entry.
     third = offset_surface(mesh, 0.003, max_vertices=600, mc_voxel=0.002)
     assert third.build_s > 0
-    assert geodesic.cache_dir() == tmp_path
+    assert cache_dir() == tmp_path
 
 
 def test_a_cavity_whose_narrow_mouth_the_offset_closes_is_not_part_of_the_surface():

@@ -22,16 +22,14 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
 from dataclasses import dataclass
-from pathlib import Path
 
 import manifold3d
 import numpy as np
 import trimesh
 from scipy import spatial
 
-from pg_core.cache import cache_dir
+from pg_core.cache import load_cached, store_cached
 from pg_core.mesh import mesh_hash, to_manifold
 
 CACHE_VERSION = 3
@@ -42,28 +40,10 @@ PIECE_GAP = 1e-4  # m: how far a pad piece's hull may stand proud of the piece
 PIECE_MAX_SPLITS = 6  # cuts: at most 64 pieces per pad
 
 
-def _cache_path(kind: str, mesh: trimesh.Trimesh, *settings: object) -> Path:
+def _cache_name(kind: str, mesh: trimesh.Trimesh, *settings: object) -> str:
     digest = hashlib.sha256(mesh_hash(mesh).encode())
     digest.update(repr((CACHE_VERSION, kind, *settings)).encode())
-    return cache_dir() / "physics" / f"{kind}-{digest.hexdigest()[:24]}.npz"
-
-
-def _load(path: Path) -> dict[str, np.ndarray] | None:
-    if not path.is_file():
-        return None
-    try:
-        with np.load(path) as data:
-            return {key: data[key] for key in data.files}
-    except (OSError, ValueError):  # a truncated or foreign file: rebuild it
-        return None
-
-
-def _store(path: Path, **arrays: np.ndarray) -> None:
-    """Write atomically: a crash never leaves a half-written entry that a later run would trust."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
-    np.savez(tmp, **arrays)
-    os.replace(tmp, path)
+    return f"physics/{kind}-{digest.hexdigest()[:24]}"
 
 
 def _inside_points(
@@ -154,8 +134,8 @@ def voxel_boxes(mesh: trimesh.Trimesh, pitch: float, keep_out: list[np.ndarray] 
     """
     keep_out = keep_out or []
     key = [np.round(np.asarray(points, dtype=float), 9).tobytes() for points in keep_out]
-    path = _cache_path("boxes", mesh, round(pitch, 9), hashlib.sha256(b"".join(key)).hexdigest())
-    cached = _load(path)
+    name = _cache_name("boxes", mesh, round(pitch, 9), hashlib.sha256(b"".join(key)).hexdigest())
+    cached = load_cached(name)
     if cached is not None:
         return cached["boxes"]
     filled, origin = inside_cells(mesh, pitch)
@@ -169,7 +149,7 @@ def voxel_boxes(mesh: trimesh.Trimesh, pitch: float, keep_out: list[np.ndarray] 
     lower_corner = origin - pitch / 2 + pitch * cells[:, :3]
     upper_corner = origin - pitch / 2 + pitch * cells[:, 3:]
     boxes = np.hstack([(lower_corner + upper_corner) / 2, (upper_corner - lower_corner) / 2])
-    _store(path, boxes=boxes)
+    store_cached(name, boxes=boxes)
     return boxes
 
 

@@ -144,8 +144,9 @@ def load_design(folder: str | Path, params: SimParams | None = None, robot: UR5 
 
 
 def mesh_free_body(mesh: trimesh.Trimesh, mass: float, pose: np.ndarray) -> FreeBody:
-    """The object as a free body: its surface prisms, ``mass`` (kg) and the centre of mass and inertia of the
-    mesh at the uniform density that gives that mass (object frame)."""
+    """The object as a free body: its surface prisms against the gripper and its hull against the floor,
+    ``mass`` (kg) and the centre of mass and inertia of the mesh at the uniform density that gives that mass
+    (object frame)."""
     volume = abs(float(mesh.volume))
     if volume <= 0:
         raise DesignError("the object mesh encloses no volume")
@@ -153,7 +154,12 @@ def mesh_free_body(mesh: trimesh.Trimesh, mass: float, pose: np.ndarray) -> Free
     inertia = np.asarray(properties["inertia"], dtype=float) * (mass / volume)
     parts = [hull(vertices, 0.0, "object") for vertices in surface_prisms(mesh)]
     return FreeBody(
-        parts=parts, mass=mass, com=np.asarray(properties["center_mass"], dtype=float), inertia=inertia, pose=pose
+        parts=parts,
+        mass=mass,
+        com=np.asarray(properties["center_mass"], dtype=float),
+        inertia=inertia,
+        pose=pose,
+        floor_parts=[hull(np.asarray(mesh.convex_hull.vertices), 0.0, "object")],
     )
 
 

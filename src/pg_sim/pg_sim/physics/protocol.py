@@ -5,7 +5,9 @@ by dx, dy uniform within ±``sim.place_xy`` and turns it about the vertical thro
 yaw uniform within ±``sim.place_yaw``, drawn from ``numpy.random.default_rng([sim.seed, i])`` (the same seed
 gives the same placements and, MuJoCo being deterministic on one thread, the same numbers). Each trial lets
 the object settle on the floor for :data:`REST_TIME`, then runs the trajectory's approach, insert and lift
-and holds the last pose for ``sim.settle_time``.
+and holds the last pose for ``sim.settle_time``. The part of the approach before the gripper first comes
+within :data:`NEAR_DISTANCE` plus the largest placement error of the object is not simulated: the object rests
+and nothing touches it there.
 
 A trial **succeeds** when, at the end, the object's centre of mass has risen by at least
 :data:`RISE_FRACTION` of the flange's rise during the lift (well above the floor), and over the last second
@@ -65,6 +67,7 @@ ABANDON_ANGLE = math.radians(45.0)
 CHECK_EVERY = 5  # steps between the checks of a post-grasp test (10 ms at 2 ms steps)
 MIN_RISE = 0.01  # m: the rise demanded of the object is half of at least this much flange rise
 LOST_TIME = 0.1  # s without any contact with the gripper: the object has left it (it fell 5 cm meanwhile)
+NEAR_DISTANCE = 0.01  # m: closer than this (plus the placement error) the gripper's motion is simulated
 
 
 @dataclass
@@ -210,6 +213,33 @@ class PickupRun:
         self.com = np.asarray(self.spec.free.com, dtype=float)
         self.lifted_state: np.ndarray | None = None  # the state at the end of trial 0, when it succeeded
         self.sim_s = 0.0
+        self.start_index = self._first_near_index()
+
+    def _first_near_index(self) -> int:
+        """The first sample of the path at which the gripper comes within :data:`NEAR_DISTANCE` plus the
+        largest placement error of the object as designed (the trials start their motion there, a few
+        checks earlier): before it nothing touches the object, which rests, so simulating it changes
+        nothing. Found with MuJoCo's own collision test, the gripper's geoms given that margin."""
+        sim = self.sim
+        radius = float(np.linalg.norm(self.design.object_mesh.extents)) / 2
+        margin = NEAR_DISTANCE + math.sqrt(2) * self.params.place_xy + self.params.place_yaw * radius
+        carrier_geoms = self.sim.model.geom_bodyid == sim.carrier_body
+        saved = self.sim.model.geom_margin.copy()
+        sim.model.geom_margin[carrier_geoms] = margin
+        first = self.lift_index
+        try:
+            sim.restore(sim.initial)
+            sim.place_object(self.design.object_pose)
+            for index in range(0, self.lift_index, CHECK_EVERY):
+                sim.drive(self.path[index], self.path[index])
+                mujoco.mj_fwdPosition(sim.model, sim.data)
+                if sim.carrier_contacts():
+                    first = index
+                    break
+        finally:
+            sim.model.geom_margin[:] = saved
+            sim.restore(sim.initial)
+        return max(0, first - CHECK_EVERY)
 
     def placement(self, index: int) -> tuple[float, float, float]:
         """(dx, dy, dyaw) of trial ``index``: zero for trial 0, else seeded uniform draws."""
@@ -231,7 +261,7 @@ class PickupRun:
         sim.set_floor(True)
         sim.place_object(perturbed_pose(self.design.object_pose, self.com, dx, dy, dyaw))
         start_time = sim.time
-        hold(sim, path[0], REST_TIME)
+        hold(sim, path[self.start_index], REST_TIME)
         rest = sim.object_pose()
         rest_com = self._com_world(rest)
         flange_rise = max(float(path[-1][2, 3] - path[self.lift_index][2, 3]), MIN_RISE)
@@ -243,7 +273,7 @@ class PickupRun:
         window = round(min(1.0, params.settle_time) / sim.timestep)
         window_start: np.ndarray | None = None
         total = len(path) - 1 + hold_steps
-        for step in range(total):
+        for step in range(self.start_index, total):
             k = min(step, len(path) - 1)
             sim.drive(path[k], path[min(k + 1, len(path) - 1)])
             sim.step()

@@ -66,13 +66,18 @@ def hull(vertices: np.ndarray, mu: float, kind: str = "body") -> Part:
 @dataclass
 class FreeBody:
     """The object: its parts (their friction is unused, see the module), mass (kg), centre of mass (m) and
-    inertia about it ((3, 3) kg·m²), both in the body frame, and its initial pose (4×4, world)."""
+    inertia about it ((3, 3) kg·m²), both in the body frame, and its initial pose (4×4, world).
+
+    ``floor_parts``, when given, are what touches the floor instead of ``parts`` (which then touch the carrier
+    only): the body's convex hull is exact against a plane, and one hull makes a few contacts where a shell of
+    prisms makes one or more per face on it (162 for an orange at rest)."""
 
     parts: list[Part]
     mass: float
     com: np.ndarray
     inertia: np.ndarray
     pose: np.ndarray = field(default_factory=lambda: np.eye(4))
+    floor_parts: list[Part] | None = None
 
 
 @dataclass
@@ -118,8 +123,14 @@ def model_xml(spec: SceneSpec) -> str:
         asset, geom = _geom_xml(part, "carrier", index, CARRIER_BIT, 0, 1)
         assets.append(asset)
         carrier_geoms.append(geom)
+    floor_parts = spec.free.floor_parts
+    touches = CARRIER_BIT if floor_parts is not None else FLOOR_BIT | CARRIER_BIT
     for index, part in enumerate(spec.free.parts):
-        asset, geom = _geom_xml(part, "object", index, 0, FLOOR_BIT | CARRIER_BIT, 0)
+        asset, geom = _geom_xml(part, "object", index, 0, touches, 0)
+        assets.append(asset)
+        free_geoms.append(geom)
+    for index, part in enumerate(floor_parts or []):
+        asset, geom = _geom_xml(part, "object_floor", index, 0, FLOOR_BIT, 0)
         assets.append(asset)
         free_geoms.append(geom)
     inertia = np.asarray(spec.free.inertia, dtype=float)

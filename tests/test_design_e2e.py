@@ -63,12 +63,20 @@ def test_design_and_execute_the_pallet_given_in_millimetres(tmp_path):
     replay = pg("replay", str(out / "run.mcap"), timeout=120)
     assert replay.returncode == 0, replay.stderr
     assert "/joint_states" in replay.stdout and "/pg/design_record" in replay.stdout
+    assert "/pg/object_pose" in replay.stdout
     # Every message of every channel of the real run decodes with both standard readers.
     counts = {topic: count for topic, (_, count) in channel_types(out / "run.mcap").items()}
     assert "/design_gripper/_action/feedback" in counts and "/driver/execute_pick/_action/feedback" in counts
     for read in (read_with_rosbags, read_with_mcap_ros2):
         decoded = read(out / "run.mcap")
         assert {topic: len(messages) for topic, messages in decoded.items()} == {t: c for t, c in counts.items() if c}
+    # The simulated arm carried the object's twin: the pick says it came up, and the recording shows it rise
+    # by about the lift (0.1 m by default) above where it stood.
+    lift = rec["verification"]["object_lift"]
+    assert lift["passed"] and lift["value"] > 0.05, lift
+    heights = [message.pose.position.z for message in decoded["/pg/object_pose"]]
+    assert len(heights) > 50 and abs(heights[0] - rec["object"]["pose_in_base"][2]) < 0.005
+    assert max(heights) - heights[0] > 0.09
 
 
 def test_an_upright_cylinder_cannot_be_gripped(tmp_path):

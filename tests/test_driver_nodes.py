@@ -14,6 +14,8 @@ from contextlib import contextmanager
 import numpy as np
 import pytest
 import rosproc
+from geometry_msgs.msg import PoseStamped
+from records import object_away_record
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
@@ -22,6 +24,7 @@ from pg_core.errors import ErrorCode
 from pg_core.params import DriverParams, Params
 from pg_core.robot import JOINT_NAMES, default_robot
 from pg_msgs.action import ExecutePick
+from pg_msgs.srv import LoadScene
 from pg_ros.action_client import LockedActionClient
 from pg_ros.convert import keyframes_msg
 
@@ -74,6 +77,7 @@ class Rig:
         self.states: list[tuple[int, np.ndarray, np.ndarray]] = []  # (stamp ns, q, qd) of /joint_states
         self.commands: list[tuple[int, int]] = []  # (source, received) ns of each streamed command
         self.refusals: list[str] = []
+        self.object_poses: list[tuple[int, float]] = []  # (stamp ns, z m) of /pg/object_pose
 
     def attach(self, node) -> None:
         self.node = node
@@ -86,6 +90,15 @@ class Rig:
             raw=True,
         )
         node.create_subscription(String, "/sim_ur5/refusals", lambda m: self._append(self.refusals, m.data), 50)
+        node.create_subscription(
+            PoseStamped,
+            "/pg/object_pose",
+            lambda m: self._append(
+                self.object_poses, (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec, m.pose.position.z)
+            ),
+            100,
+        )
+        self.load_scene = node.create_client(LoadScene, "/sim_ur5/load_scene")
         self.client = LockedActionClient(node, ExecutePick, "/driver/execute_pick")
         self.stop_client = node.create_client(Trigger, "/driver/stop")
         self.stream_pub = node.create_publisher(Float64MultiArray, "/forward_position_controller/commands", 10)
@@ -500,3 +513,42 @@ def test_cancel_and_stop_bring_the_arm_to_rest_within_its_limits(rig, mode, how)
     assert closest_approach(states, KEYFRAMES[-1]) > 0.01  # it stopped during the insert
     assert rig.refusals[n_ref:] == []
     rig.assert_serves_next_goal()
+
+
+def load_scene(rig: Rig, folder: str) -> LoadScene.Response:
+    assert rig.load_scene.wait_for_service(timeout_sec=10)
+    return rosproc.wait_future(rig.load_scene.call_async(LoadScene.Request(record_dir=folder)), 60, "load_scene")
+
+
+def test_the_sim_carries_a_loaded_object_and_the_pick_result_says_how_far_it_rose(rig, tmp_path):
+    """An object loaded behind the robot, where the pick does not go: its pose comes at about 50 Hz with the
+    arm's stamps, the pick says it was tracked and did not rise; unloaded, no pose comes. A folder that is no
+    record is refused with its reason and the sim serves on."""
+    refused = load_scene(rig, str(tmp_path / "nothing-here"))
+    assert not refused.success and "design.json" in refused.message
+    object_away_record(tmp_path / "record")
+    loaded = load_scene(rig, str(tmp_path / "record"))
+    assert loaded.success, loaded.message
+    deadline = time.monotonic() + 5.0
+    while len(rig.object_poses) < 40 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    with rig.lock:
+        heard = list(rig.object_poses)
+    assert len(heard) >= 40, f"{len(heard)} object poses in 5 s"
+    spacing = np.median(np.diff([stamp for stamp, _ in heard[-30:]])) * 1e-9
+    assert spacing == pytest.approx(1 / 50, rel=0.2), f"poses {spacing:.4f} s of the arm's time apart"
+    assert abs(heard[-1][1]) < 0.002, "the cube does not rest on the floor"  # its frame is its bottom centre
+    with rig.lock:
+        state_stamps = [s[0] for s in rig.states[-200:]]
+    assert min(abs(heard[-1][0] - stamp) for stamp in state_stamps) < 50_000_000, "not stamped as the arm's states"
+    status, result, _, _ = rig.send("trajectory")
+    assert status == STATUS_SUCCEEDED and result.success, result.error.message
+    assert result.object_tracked and abs(result.object_rise) < 0.001, result
+    assert load_scene(rig, "").success
+    time.sleep(0.3)
+    with rig.lock:
+        count = len(rig.object_poses)
+    time.sleep(0.5)
+    assert len(rig.object_poses) == count, "poses still come after the object was unloaded"
+    status, result, _, _ = rig.send("trajectory")
+    assert status == STATUS_SUCCEEDED and not result.object_tracked

@@ -22,6 +22,7 @@ import rosproc
 import yaml
 from action_msgs.msg import GoalStatus, GoalStatusArray
 from decoded import channel_types, plain, read_with_mcap_ros2, read_with_rosbags
+from geometry_msgs.msg import PoseStamped
 from mcap.reader import make_reader
 from mcap_ros2.reader import read_ros2_messages
 from msgfill import fill, to_data
@@ -32,6 +33,7 @@ from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
+from records import object_away_record
 from test_driver_nodes import KEYFRAMES
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -39,6 +41,7 @@ from visualization_msgs.msg import MarkerArray
 from pg_bringup.mcap_io import recover
 from pg_bringup.recorder_node import type_hash_from_share
 from pg_msgs.action import DesignGripper, ExecutePick
+from pg_msgs.srv import LoadScene
 from pg_ros.action_client import LockedActionClient
 from pg_ros.convert import keyframes_msg
 
@@ -56,6 +59,7 @@ SUBSCRIBED = {  # topic → message class, for the independent subscriber
     "/joint_states": JointState,
     "/pg/design_record": String,
     "/pg/markers": MarkerArray,
+    "/pg/object_pose": PoseStamped,
     f"{PICK}/feedback": ExecutePick.Impl.FeedbackMessage,
     f"{PICK}/status": GoalStatusArray,
     f"{DESIGN}/feedback": DesignGripper.Impl.FeedbackMessage,
@@ -130,6 +134,13 @@ def recorded_run(tmp_path_factory):
             client = LockedActionClient(node, ExecutePick, "/driver/execute_pick")
             assert client.wait_for_server(timeout_sec=30), rosproc.log_text(driver)
             assert design_client.wait_for_server(timeout_sec=30)
+            object_away_record(tmp / "scene")  # the sim's twin publishes the object's pose during the picks
+            load_scene = node.create_client(LoadScene, "/sim_ur5/load_scene")
+            assert load_scene.wait_for_service(timeout_sec=10)
+            loaded = rosproc.wait_future(
+                load_scene.call_async(LoadScene.Request(record_dir=str(tmp / "scene"))), 60, "load_scene"
+            )
+            assert loaded.success, loaded.message
             rec = recorder(tmp, out)
             procs.append(rec)
             for topic in SUBSCRIBED:

@@ -18,6 +18,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ObjectSpec.msg"
   "msg/DesignParameters.msg"
   "srv/GenerateGraspCandidates.srv"
+  "srv/LoadScene.srv"
   "action/OptimizeTrajectory.action"
   "action/OptimizeTopology.action"
   "action/ExecutePick.action"

@@ -7,6 +7,7 @@
   <maintainer email="maintainers@passive-gripper.dev">passive-gripper maintainers</maintainer>
   <license>BSD-3-Clause</license>
 
+  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>pg_core</exec_depend>
   <exec_depend>pg_msgs</exec_depend>
   <exec_depend>pg_ros</exec_depend>

@@ -113,3 +113,4 @@
       body_mu: 0.3  # 1 [0.0, 5.0]: friction of the printed body (ABS) on the object
       floor_mu: 0.4  # 1 [0.0, 5.0]: friction of the floor (table top) on the object
       object_density: 1240.0  # kg/m^3 [1.0, 30000.0]: object density (PLA) when the record states no topopt.object_mass
+      twin: true  # 1: the simulated arm carries the design's object in MuJoCo during a pick (/pg/object_pose)

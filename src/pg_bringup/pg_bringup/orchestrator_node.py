@@ -39,7 +39,7 @@ from pg_core.paths import check_within
 from pg_core.record import OutputFolderError, check_output_folder, plain, write_record
 from pg_core.robot import JOINT_NAMES
 from pg_msgs.action import DesignGripper, ExecutePick, OptimizeTopology, OptimizeTrajectory
-from pg_msgs.srv import GenerateGraspCandidates
+from pg_msgs.srv import GenerateGraspCandidates, LoadScene
 from pg_pick.timing import plan_pick, write_trajectory_csv
 from pg_pick.ur_interface import JOINT_STATES_TOPIC, joint_vectors
 from pg_ros.action_client import LockedActionClient
@@ -60,11 +60,13 @@ from pg_ros.node_params import declare_mesh_roots, declare_params, declare_roots
 from pg_ros.node_watch import NodeWatch
 from pg_ros.stage_server import GoalContext, StageServer, run_node
 from pg_sim.physics.design import DesignError, load_design
-from pg_sim.physics.protocol import simulate_design
+from pg_sim.physics.protocol import RISE_FRACTION, simulate_design
 
 GRASP_SERVICE = "/generate_grasp_candidates"
 TOPOPT_ACTION = "/pg_topopt/optimize_topology"
 DRIVER_ACTION = "/driver/execute_pick"
+SIM_LOAD_SCENE = "/sim_ur5/load_scene"
+SCENE_WAIT = 120.0  # s for the simulated arm to build the object's twin (a few seconds; more on a busy machine)
 RECORDER_SPLIT = "/recorder/split"
 RECORD_TOPIC = "/pg/design_record"
 RECORD_SETTLE = 0.3  # s for the recorder to receive the record before its file is closed
@@ -103,6 +105,7 @@ class Orchestrator(Node):
         self.topopt = LockedActionClient(self, OptimizeTopology, TOPOPT_ACTION, callback_group=group)
         self.driver = LockedActionClient(self, ExecutePick, DRIVER_ACTION, callback_group=group)
         self.split = self.create_client(Trigger, RECORDER_SPLIT, callback_group=group)
+        self.load_scene = self.create_client(LoadScene, SIM_LOAD_SCENE, callback_group=group)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.record_pub = self.create_publisher(String, RECORD_TOPIC, latched)
         # The arm's latest state, the start of the record's trajectory.csv; never spun (read when needed),
@@ -455,15 +458,20 @@ class Orchestrator(Node):
         def on_feedback(msg):
             ctx.feedback(stage="execution", progress=msg.feedback.progress, detail=msg.feedback.phase)
 
+        twin = self._load_twin(ctx, run)
         g = ExecutePick.Goal(keyframes=keyframes_msg(run.keyframes), mode="")
         watch = NodeWatch(self, "driver")
-        handle = self._send(self.driver, g, ctx, on_feedback)
         try:
-            res = self._wait(handle.get_result_async(), ctx, on_cancel=handle.cancel_goal_async, watch=watch).result
-        except NodeLostError as exc:  # never redone on its own: the arm stopped somewhere mid-pick
-            raise PgError(
-                ErrorCode.NODE_LOST, f"{exc.message} during the pick: check the arm before the next one"
-            ) from exc
+            handle = self._send(self.driver, g, ctx, on_feedback)
+            try:
+                res = self._wait(handle.get_result_async(), ctx, on_cancel=handle.cancel_goal_async, watch=watch).result
+            except NodeLostError as exc:  # never redone on its own: the arm stopped somewhere mid-pick
+                raise PgError(
+                    ErrorCode.NODE_LOST, f"{exc.message} during the pick: check the arm before the next one"
+                ) from exc
+        finally:
+            if twin:
+                self.load_scene.call_async(LoadScene.Request(record_dir=""))  # the arm carries nothing again
         run.timing["execution_s"] = time.monotonic() - t
         run.verification["execution"] = {
             "value": res.max_tracking_error,
@@ -472,6 +480,39 @@ class Orchestrator(Node):
             "passed": bool(res.success),
             "detail": res.error.message or f"pick took {res.duration:.2f} s",
         }
+        if res.object_tracked:
+            need = RISE_FRACTION * run.params.driver.lift_height
+            run.verification["object_lift"] = {
+                "value": res.object_rise,
+                "tolerance": need,
+                "unit": "m",
+                "passed": bool(res.object_rise >= need),
+                "detail": f"the simulated arm's twin of the object rose {1000 * res.object_rise:.0f} mm during the "
+                f"{1000 * run.params.driver.lift_height:.0f} mm lift (needed: {1000 * need:.0f} mm)",
+            }
+
+    def _load_twin(self, ctx: GoalContext, run: RunOutcome) -> bool:
+        """Give the simulated arm the design's object (its digital twin, ``/pg/object_pose``) when one serves
+        ``/sim_ur5/load_scene`` and ``sim.twin`` is on; whether it carries it now. A real arm has no such
+        service: nothing happens. The record is staged in a folder made here and removed after the answer
+        (the arm has read it)."""
+        if not run.params.sim.twin or not self.load_scene.wait_for_service(timeout_sec=0.5):
+            return False
+        ctx.feedback(stage="execution", progress=0.0, detail="the simulated arm loads the object's twin")
+        staging = Path(tempfile.mkdtemp(prefix="pg_twin_"))
+        try:
+            record, files = build_record(run)
+            write_record(staging / "record", record, files)
+            answer = self._wait(
+                self.load_scene.call_async(LoadScene.Request(record_dir=str(staging / "record"))),
+                ctx,
+                timeout=SCENE_WAIT,
+            )
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)  # made above, holds only the staged copy
+        if not answer.success:
+            self.get_logger().warning(f"the simulated arm carries no object: {answer.message}")
+        return bool(answer.success)
 
     def _split_recording(self) -> Path | None:
         """Close the recorder's current file (it starts a new one) and return its path, if a recorder runs."""

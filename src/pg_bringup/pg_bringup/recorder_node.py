@@ -1,9 +1,9 @@
 """The ``recorder`` node: writes the topics of a run into one MCAP file as rosbag2 writes it.
 
 What it records: the topics of the ``topics`` parameter (``name`` or ``name:pkg/msg/Type``; by default the
-two UR command topics, ``/joint_states``, ``/pg/markers`` and ``/pg/design_record``) and the feedback and
-status topics (``<action>/_action/feedback``, ``<action>/_action/status``) of every action whose name
-matches one of the ``actions`` patterns (fnmatch; default ``*``: every action in the graph). A topic is
+two UR command topics, ``/joint_states``, ``/pg/markers``, ``/pg/design_record`` and ``/pg/object_pose``) and
+the feedback and status topics (``<action>/_action/feedback``, ``<action>/_action/status``) of every action
+whose name matches one of the ``actions`` patterns (fnmatch; default ``*``: every action in the graph). A topic is
 subscribed as soon as a publisher of it is discovered (the graph is scanned every ``scan_period`` s); its
 type comes from the parameter or else from the graph (``get_topic_names_and_types``).
 
@@ -59,6 +59,7 @@ DEFAULT_TOPICS = (
     "/joint_states:sensor_msgs/msg/JointState",
     "/pg/markers:visualization_msgs/msg/MarkerArray",
     "/pg/design_record:std_msgs/msg/String",
+    "/pg/object_pose:geometry_msgs/msg/PoseStamped",
 )
 ACTION_SUFFIXES = ("/_action/feedback", "/_action/status")
 _HISTORY = {HistoryPolicy.KEEP_LAST: "keep_last", HistoryPolicy.KEEP_ALL: "keep_all"}

@@ -219,6 +219,9 @@ class SimParams:
     object_density: float = _p(
         1240.0, "kg/m^3", 1.0, 30000.0, "object density (PLA) when the record states no topopt.object_mass"
     )
+    twin: bool = _p(
+        True, "1", None, None, "the simulated arm carries the design's object in MuJoCo during a pick (/pg/object_pose)"
+    )
 
 
 @dataclass

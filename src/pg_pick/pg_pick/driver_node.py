@@ -58,7 +58,10 @@ taken in batches the idle driver costs 3-4 % (``bench/bench_driver.py --sections
 the final position within ``driver.settle_timeout``; ``max_tracking_error``: the largest
 |commanded − measured| joint position (rad) over the joint states received while the pick ran, each state
 compared at its header stamp with the command in force then (stream: the newest position sent; trajectory:
-the plan interpolated at that time); ``duration``: seconds from the first command to the end. Feedback
+the plan interpolated at that time); ``duration``: seconds from the first command to the end;
+``object_tracked`` and ``object_rise``: whether ``/pg/object_pose`` (the simulated arm's digital twin of the
+object) was heard during the pick, and how far (m) the object rose from the start of the pick to the end of
+the lift (:class:`pg_pick.object_heights.ObjectHeights`; a real arm publishes no such pose). Feedback
 (``phase`` of :data:`pg_pick.timing.PHASES` or ``stopping``, ``progress`` 0…1 within that phase as
 :meth:`TimedTrajectory.progress` defines it, ``elapsed`` s since the goal started) at
 ``driver.feedback_rate``.
@@ -76,6 +79,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import PoseStamped
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -89,8 +93,16 @@ from pg_core.errors import ErrorCode, PgError
 from pg_core.params import DriverParams
 from pg_core.robot import JOINT_NAMES, default_robot
 from pg_msgs.action import ExecutePick
+from pg_pick.object_heights import ObjectHeights
 from pg_pick.timing import Limits, TimedTrajectory, plan_pick, stop_profile
-from pg_pick.ur_interface import JOINT_STATES_TOPIC, STREAM_TOPIC, TRAJECTORY_TOPIC, joint_vectors, stamp_ns
+from pg_pick.ur_interface import (
+    JOINT_STATES_TOPIC,
+    OBJECT_POSE_TOPIC,
+    STREAM_TOPIC,
+    TRAJECTORY_TOPIC,
+    joint_vectors,
+    stamp_ns,
+)
 from pg_ros.convert import error_msg, keyframes_from_msg
 from pg_ros.helper_node import helper_node, take_queued
 from pg_ros.node_params import declare_params
@@ -113,6 +125,8 @@ MONITOR_PERIOD = 0.02  # s: how often the goal's thread checks cancel, stop, sta
 STATE_POLL = 0.05  # s: how often the queued joint states are taken while no pick runs
 STATE_POLL_RUN = 0.005  # s: the same while a pick runs (the stream's rest points and stale check use them)
 STATE_DEPTH = 200  # joint states the subscription keeps: 0.4 s at 500 Hz, many polls' worth
+OBJECT_DEPTH = 100  # object poses the subscription keeps: 2 s at the simulated arm's 50 Hz
+OBJECT_WAIT = 3.0  # s: how long the end of a pick waits for the object's pose at the end of the lift
 
 
 @dataclass(frozen=True)
@@ -235,6 +249,7 @@ class PickRun:
     stop_message: str = ""
     commands_done: bool = False  # stream: the last sample was sent
     hold_since: float | None = None  # stream: monotonic time the stream began to wait at a rest point
+    lift_end_ns: int = 0  # ROS time the plan left its lift phase (0: not yet)
     timer: object = None  # stream: the timer that sends the samples
     tracker: Tracker = field(default_factory=Tracker)
     lock: threading.RLock = field(default_factory=threading.RLock)  # re-entered: holding() may request a stop
@@ -278,6 +293,10 @@ class DriverNode(Node):
         self._states = self.state_node.create_subscription(
             JointState, self.resolve_topic_name(JOINT_STATES_TOPIC), lambda _msg: None, STATE_DEPTH
         )
+        self._object_poses = self.state_node.create_subscription(
+            PoseStamped, self.resolve_topic_name(OBJECT_POSE_TOPIC), lambda _msg: None, OBJECT_DEPTH
+        )
+        self.object_heights = ObjectHeights()
         self._closing = threading.Event()
         self._state_thread = threading.Thread(target=self._poll_states, name="driver_states", daemon=True)
         self._state_thread.start()
@@ -318,6 +337,8 @@ class DriverNode(Node):
         while not self._closing.wait(STATE_POLL if self._run is None else STATE_POLL_RUN):
             try:
                 self.take_states()
+                for msg, _info in take_queued(self._object_poses):
+                    self.object_heights.add(stamp_ns(msg.header.stamp), msg.pose.position.z)
             except InvalidHandle:
                 return  # destroyed while shutting down
             except Exception:
@@ -479,6 +500,8 @@ class DriverNode(Node):
                     break
             elif run.commands_done:
                 break
+            if not run.lift_end_ns and run.stop is None and self._past_lift(run, now):
+                run.lift_end_ns = self.now_ns()
             if now >= next_feedback:
                 self.feedback(run, ctx, now)
                 next_feedback = now + period
@@ -487,16 +510,27 @@ class DriverNode(Node):
             self.io.destroy_timer(run.timer)
         return self.finish(run, ctx)
 
+    def plan_sample_now(self, run: PickRun, now: float) -> int:
+        """The plan's sample the arm is commanded to now (``now``: monotonic s)."""
+        if run.mode == "stream":
+            return run.plan_sample  # the last sample sent (the stream holds at rest points, so time is no index)
+        return min(max(round((now - run.t0) * run.plan.rate), 0), len(run.plan.t) - 1)
+
+    def _past_lift(self, run: PickRun, now: float) -> bool:
+        """Whether the plan has gone past its lift (or, without a lift, reached its end)."""
+        k = self.plan_sample_now(run, now)
+        names = run.plan.phase_names
+        if k >= len(run.plan.t) - 1 or "lift" not in names:
+            return k >= len(run.plan.t) - 1
+        return int(run.plan.phase[k]) > names.index("lift")
+
     def feedback(self, run: PickRun, ctx: GoalContext, now: float) -> None:
         if run.stop is not None:
             n = len(run.stop.t) - 1
             progress = 1.0 if n <= 0 else min(1.0, (now - run.stop_t0) / run.stop.duration)
             ctx.feedback(phase="stopping", progress=float(progress), elapsed=ctx.elapsed())
             return
-        if run.mode == "stream":
-            k = run.plan_sample  # the last sample sent (the stream holds at rest points, so time is no index)
-        else:
-            k = min(max(round((now - run.t0) * run.plan.rate), 0), len(run.plan.t) - 1)
+        k = self.plan_sample_now(run, now)
         ctx.feedback(phase=run.plan.phase_of(k), progress=run.plan.progress(k), elapsed=ctx.elapsed())
 
     def finish(self, run: PickRun, ctx: GoalContext):
@@ -518,6 +552,7 @@ class DriverNode(Node):
         result = ExecutePick.Result()
         result.max_tracking_error = run.tracker.max_error
         result.duration = time.monotonic() - run.t0
+        self.object_result(run, result)
         ctx.feedback(
             phase="stopping" if run.stop is not None else run.plan.phase_names[-1], progress=1.0, elapsed=ctx.elapsed()
         )
@@ -539,6 +574,21 @@ class DriverNode(Node):
             f"{result.max_tracking_error:.4g} rad over {run.tracker.samples} states, {result.duration:.2f} s"
         )
         return result
+
+    def object_result(self, run: PickRun, result) -> None:
+        """Fill ``object_tracked`` and ``object_rise`` (m, from the start of the pick to the end of its lift)
+        when the object's poses were heard during the pick, waiting up to :data:`OBJECT_WAIT` for the pose at
+        the end of the lift (the simulated arm's twin may run behind the arm)."""
+        end_ns = run.lift_end_ns or self.now_ns()
+        deadline = time.monotonic() + OBJECT_WAIT
+        while time.monotonic() < deadline:
+            newest = self.object_heights.newest_stamp()
+            if newest is None or newest >= end_ns or not self.object_heights.heard_between(run.t0_ns, end_ns):
+                break
+            time.sleep(MONITOR_PERIOD)
+        rise = self.object_heights.rise(run.t0_ns, end_ns)
+        result.object_tracked = rise is not None
+        result.object_rise = float(rise) if rise is not None else 0.0
 
     # --- trajectory mode --------------------------------------------------------------------------------
 

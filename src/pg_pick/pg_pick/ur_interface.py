@@ -16,6 +16,9 @@ from pg_pick.joint_trajectory import TrajectoryPoint
 JOINT_STATES_TOPIC = "/joint_states"  # sensor_msgs/JointState, the arm's measured state
 TRAJECTORY_TOPIC = "/scaled_joint_trajectory_controller/joint_trajectory"  # trajectory_msgs/JointTrajectory
 STREAM_TOPIC = "/forward_position_controller/commands"  # std_msgs/Float64MultiArray, streamed positions
+# Not the UR driver's: geometry_msgs/PoseStamped of the picked object (base_link), published by the simulated
+# arm while it carries the object's digital twin, heard by the driver to tell whether the object came up.
+OBJECT_POSE_TOPIC = "/pg/object_pose"
 
 
 def seconds(duration: Any) -> float:

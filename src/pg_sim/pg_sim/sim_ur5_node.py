@@ -8,7 +8,17 @@ Interfaces (those of Universal_Robots_ROS2_Driver, jazzy):
   controller joint order (``pg_core.robot.JOINT_NAMES``);
 - publishes ``/joint_states`` (``sensor_msgs/JointState``, position rad and velocity rad/s by joint name,
   stamped with the node clock) once per control period;
-- publishes ``~/refusals`` (``std_msgs/String``): the reason of every refused command (also logged).
+- publishes ``~/refusals`` (``std_msgs/String``): the reason of every refused command (also logged);
+- serves ``~/load_scene`` (``pg_msgs/LoadScene``): the design record whose object the arm then carries in
+  MuJoCo (:class:`pg_sim.physics.twin.ObjectTwin`, the physics check's scene: the object on the floor where
+  it was designed to stand, the printed gripper on the flange); an empty folder name unloads it. While an
+  object is loaded, ``/pg/object_pose`` (``geometry_msgs/PoseStamped``, ``base_link``) gives its pose at
+  :data:`OBJECT_POSE_RATE`, stamped with the time of the arm state it follows. Without one (no design yet, or
+  ``sim.twin`` false) the node behaves as a kinematic arm alone.
+
+The twin runs on a thread of its own, fed the flange poses of the ticks: MuJoCo's steps never delay the
+arm's states, and when the machine is busy the object's poses come later (with their own stamps) rather than
+the arm's.
 
 The model is stepped at ``driver.control_rate`` by the wall time that passed since the last tick (in steps
 of at most one period), so the simulated arm keeps real time when this process is scheduled late, as a real
@@ -26,14 +36,17 @@ above the grasp pose). Position and velocity limits are the URDF's.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import rclpy
+from geometry_msgs.msg import PoseStamped
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -41,14 +54,28 @@ from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory
 
 from pg_core.params import ParamError
-from pg_core.robot import default_robot
+from pg_core.robot import UR5, default_robot
+from pg_core.transforms import matrix_to_pose
+from pg_msgs.srv import LoadScene
 from pg_pick.joint_trajectory import Verdict
-from pg_pick.ur_interface import JOINT_STATES_TOPIC, STREAM_TOPIC, TRAJECTORY_TOPIC, seconds, trajectory_points
+from pg_pick.ur_interface import (
+    JOINT_STATES_TOPIC,
+    OBJECT_POSE_TOPIC,
+    STREAM_TOPIC,
+    TRAJECTORY_TOPIC,
+    seconds,
+    trajectory_points,
+)
 from pg_ros.node_params import declare_params
+from pg_sim.physics.design import DesignError, load_design
+from pg_sim.physics.twin import ObjectTwin
 from pg_sim.ur5_model import JointStateSample, SimulatedUR5
 
 REFUSALS_TOPIC = "~/refusals"
+LOAD_SCENE_SERVICE = "~/load_scene"
 MAX_CATCH_UP = 5.0  # s: the longest gap between two ticks that is integrated
+OBJECT_POSE_RATE = 50.0  # Hz: /pg/object_pose while an object is loaded
+TWIN_BACKLOG = 2000  # arm samples the twin may fall behind (16 s at 125 Hz) before the oldest are dropped
 
 
 class SimUR5Node(Node):
@@ -57,9 +84,11 @@ class SimUR5Node(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("sim_ur5", **kwargs)
-        params = declare_params(self, ("driver",))
+        params = declare_params(self, ("driver", "sim"))
         d = params.driver
+        self.sim_params = params.sim
         robot = default_robot()
+        self._twin_robot = UR5()  # the twin thread's own: Pinocchio's data is no place for two threads
         # The arm's own acceleration limit lies above the planner's (a UR5's joints manage more than the
         # 5 rad/s² ur_moveit_config plans with): that headroom lets it catch up with a streamed command that
         # came a period late; with none, every late command would leave it lagging for the rest of the move.
@@ -77,6 +106,15 @@ class SimUR5Node(Node):
         self._tick_ns = self.get_clock().now().nanoseconds  # ROS time of the last tick
         self._lock = threading.Lock()  # the model: the command callbacks and the tick thread
         self._closing = threading.Event()
+        self.object_pub = self.create_publisher(PoseStamped, OBJECT_POSE_TOPIC, 10)
+        self.create_service(LoadScene, LOAD_SCENE_SERVICE, self.on_load_scene)
+        self._twin: ObjectTwin | None = None
+        self._twin_lock = threading.Lock()  # the twin: its thread and the load service
+        # (model time s, joint positions, ROS time ns) of each tick while an object is loaded
+        self._twin_feed: collections.deque[tuple[float, np.ndarray, int]] = collections.deque(maxlen=TWIN_BACKLOG)
+        self._twin_wake = threading.Event()
+        self._twin_thread = threading.Thread(target=self._twin_loop, name="sim_ur5_twin", daemon=True)
+        self._twin_thread.start()
         self._ticker = threading.Thread(target=self._tick_loop, name="sim_ur5_tick", daemon=True)
         self._ticker.start()
         self.get_logger().info(
@@ -106,6 +144,72 @@ class SimUR5Node(Node):
         self.get_logger().warn(f"{what} refused: {verdict.reason}")
         self.refusal_pub.publish(String(data=verdict.reason))
 
+    # --- the object's digital twin ---------------------------------------------------------------------
+
+    def on_load_scene(self, request: LoadScene.Request, response: LoadScene.Response) -> LoadScene.Response:
+        folder = request.record_dir.strip()
+        if folder and not self.sim_params.twin:
+            response.success, response.message = False, "sim.twin is off: the simulated arm carries no object"
+            return response
+        with self._lock:
+            q, model_time = self.model.q.copy(), self.model.time
+        started = time.perf_counter()
+        with self._twin_lock:  # the twin thread waits meanwhile: the old object goes, the new one comes
+            self._twin = None
+            self._twin_feed.clear()
+            if not folder:
+                response.success, response.message = True, "no object loaded"
+                return response
+            try:
+                design = load_design(Path(folder), self.sim_params, self._twin_robot)
+            except DesignError as exc:
+                response.success, response.message = False, f"cannot load {folder}: {exc}"
+                self.get_logger().warn(response.message)
+                return response
+            twin = ObjectTwin(design, self._twin_robot.fk(q), model_time, self.sim_params)
+            self._twin = twin
+            self._publish_object(twin, self.get_clock().now().nanoseconds)
+        response.success = True
+        response.message = (
+            f"object of {design.object_mass:.3f} kg from {folder} ({len(twin.sim.spec.carrier)} gripper parts, "
+            f"{len(twin.sim.spec.free.parts)} object parts, built in {time.perf_counter() - started:.1f} s)"
+        )
+        self.get_logger().info(response.message)
+        return response
+
+    def _twin_loop(self) -> None:
+        """Follow the ticks' flange poses with the twin, publishing the object's pose every
+        1/:data:`OBJECT_POSE_RATE` s of the arm's time."""
+        published_at = -math.inf
+        while not self._closing.is_set():
+            self._twin_wake.wait(timeout=0.1)
+            self._twin_wake.clear()
+            while self._twin_feed:
+                model_time, q, stamp_ns = self._twin_feed.popleft()
+                with self._twin_lock:
+                    twin = self._twin
+                    if twin is None:
+                        break
+                    twin.follow(self._twin_robot.fk(q), model_time)
+                if model_time - published_at >= 1.0 / OBJECT_POSE_RATE:
+                    published_at = model_time
+                    try:
+                        self._publish_object(twin, stamp_ns)
+                    except Exception:
+                        if not self.context.ok():
+                            return
+                        raise
+
+    def _publish_object(self, twin: ObjectTwin, stamp_ns: int) -> None:
+        msg = PoseStamped()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        msg.header.frame_id = "base_link"
+        x, y, z, qx, qy, qz, qw = matrix_to_pose(twin.object_pose())
+        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = float(x), float(y), float(z)
+        msg.pose.orientation.x, msg.pose.orientation.y = float(qx), float(qy)
+        msg.pose.orientation.z, msg.pose.orientation.w = float(qz), float(qw)
+        self.object_pub.publish(msg)
+
     # --- integration and state --------------------------------------------------------------------------
 
     def _tick_loop(self) -> None:
@@ -129,6 +233,8 @@ class SimUR5Node(Node):
     def destroy_node(self) -> None:
         self._closing.set()
         self._ticker.join(timeout=2.0)
+        self._twin_wake.set()
+        self._twin_thread.join(timeout=2.0)
         super().destroy_node()
 
     def on_tick(self) -> None:
@@ -143,6 +249,10 @@ class SimUR5Node(Node):
             for _ in range(steps):
                 self.model.step(max(gap, 1e-6) / steps)
             sample = self.model.joint_state()
+            if self._twin is not None:
+                self._twin_feed.append((self.model.time, self.model.q.copy(), now_ns))
+        if self._twin is not None:
+            self._twin_wake.set()
         self.publish_state(sample, now_ns)
 
     def publish_state(self, sample: JointStateSample, stamp_ns: int) -> None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 from pathlib import Path
 
@@ -77,6 +78,9 @@ def test_design_and_execute_the_pallet_given_in_millimetres(tmp_path):
     heights = [message.pose.position.z for message in decoded["/pg/object_pose"]]
     assert len(heights) > 50 and abs(heights[0] - rec["object"]["pose_in_base"][2]) < 0.005
     assert max(heights) - heights[0] > 0.09
+    rose = re.search(r"object \(/pg/object_pose\): (\d+) poses, .*highest ([0-9.]+) m", replay.stdout)
+    assert rose and int(rose.group(1)) == len(heights), replay.stdout
+    assert float(rose.group(2)) == pytest.approx(max(heights), abs=1e-4)
 
 
 def test_an_upright_cylinder_cannot_be_gripped(tmp_path):

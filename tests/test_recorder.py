@@ -30,10 +30,10 @@ from rclpy.action import ActionServer
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from records import object_away_record
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
-from records import object_away_record
 from test_driver_nodes import KEYFRAMES
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray

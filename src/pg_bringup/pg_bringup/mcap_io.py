@@ -55,7 +55,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from pg_core.robot import JOINT_NAMES
 from pg_pick.tracking import TrackingError, tracking_errors
-from pg_pick.ur_interface import JOINT_STATES_TOPIC, STREAM_TOPIC, TRAJECTORY_TOPIC
+from pg_pick.ur_interface import JOINT_STATES_TOPIC, OBJECT_POSE_TOPIC, STREAM_TOPIC, TRAJECTORY_TOPIC
 
 PROFILE = "ros2"
 SCHEMA_ENCODING = "ros2msg"
@@ -659,6 +659,37 @@ class TopicSummary:
 
 
 @dataclass(frozen=True)
+class ObjectTrack:
+    """The heights (m, z in the pose's frame) of the object a simulated arm carried (``/pg/object_pose``):
+    the first and last of the recording and the highest."""
+
+    topic: str
+    samples: int
+    first_z: float
+    last_z: float
+    highest_z: float
+
+    @property
+    def rise(self) -> float:
+        """How far (m) the object ended above where it started."""
+        return self.last_z - self.first_z
+
+    def format(self) -> str:
+        return (
+            f"object ({self.topic}): {self.samples} poses, z {self.first_z:.4f} m → {self.last_z:.4f} m "
+            f"(rose {1000 * self.rise:.1f} mm, highest {self.highest_z:.4f} m)"
+        )
+
+
+def object_track(poses: list[tuple[int, Any]], topic: str = OBJECT_POSE_TOPIC) -> ObjectTrack | None:
+    """The track of (log time, PoseStamped) pairs in log-time order; None without any."""
+    if not poses:
+        return None
+    heights = [float(message.pose.position.z) for _, message in poses]
+    return ObjectTrack(topic, len(heights), heights[0], heights[-1], max(heights))
+
+
+@dataclass(frozen=True)
 class BagSummary:
     """What ``pg replay`` prints: topics, total count, duration (s), tracking error (None without both a
     command topic and ``/joint_states``)."""
@@ -668,6 +699,7 @@ class BagSummary:
     start_ns: int
     end_ns: int
     tracking: list[TrackingError] = field(default_factory=list)
+    carried_object: ObjectTrack | None = None
 
     @property
     def message_count(self) -> int:
@@ -696,6 +728,8 @@ class BagSummary:
             )
         if not self.tracking:
             lines.append("max tracking error: n/a (needs a command topic and /joint_states)")
+        if self.carried_object is not None:
+            lines.append(self.carried_object.format())
         return "\n".join(lines)
 
 
@@ -707,14 +741,21 @@ def summarize(
     stream_topic: str = STREAM_TOPIC,
     trajectory_topic: str = TRAJECTORY_TOPIC,
 ) -> BagSummary:
-    """Topics, counts, duration and rates of a finished recording, and the tracking error of each command
-    topic against ``state_topic`` (joints matched by name, commands and states matched by log time)."""
+    """Topics, counts, duration and rates of a finished recording, the tracking error of each command
+    topic against ``state_topic`` (joints matched by name, commands and states matched by log time) and the
+    heights of the object a simulated arm carried, when it was recorded."""
     decoders = DecoderFactory()
     topics: dict[str, dict[str, Any]] = {}
     states: list[tuple[int, Any]] = []
     stream: list[tuple[int, Any]] = []
     trajectories: list[tuple[int, Any]] = []
-    wanted = {state_topic: states, stream_topic: stream, trajectory_topic: trajectories}
+    object_poses: list[tuple[int, Any]] = []
+    wanted = {
+        state_topic: states,
+        stream_topic: stream,
+        trajectory_topic: trajectories,
+        OBJECT_POSE_TOPIC: object_poses,
+    }
     decode_cache: dict[int, Any] = {}
     with Path(path).open("rb") as f:
         reader = make_reader(f)
@@ -744,4 +785,4 @@ def summarize(
     start = min((t.first_ns for t in summaries.values()), default=0)
     end = max((t.last_ns for t in summaries.values()), default=0)
     tracking = tracking_errors(states, stream, trajectories, joint_names, stream_topic, trajectory_topic)
-    return BagSummary(Path(path), summaries, start, end, tracking)
+    return BagSummary(Path(path), summaries, start, end, tracking, object_track(object_poses))

@@ -474,3 +474,28 @@ def test_no_tracking_without_commands(tmp_path):
         bag.write("/joint_states", enc(joint_state(0)), T0)
     s = summarize(path)
     assert s.tracking == [] and s.max_tracking_error is None and s.topics["/joint_states"].rate_hz == 0.0
+
+
+def test_the_summary_says_how_far_the_carried_object_rose(tmp_path):
+    """Poses of an object lifted 10 cm and set 2 cm lower again: the summary gives first, last and highest z
+    and the rise; a recording without the topic has no object line."""
+    path = tmp_path / "object.mcap"
+    enc = encoder("geometry_msgs/msg/PoseStamped")
+    heights = np.concatenate([np.full(10, 0.02), np.linspace(0.02, 0.12, 50), np.linspace(0.12, 0.10, 10)])
+    with BagWriter(path) as bag:
+        bag.add_topic("/pg/object_pose", "geometry_msgs/msg/PoseStamped")
+        for k, z in enumerate(heights):
+            t = T0 + k * 20_000_000
+            pose = {"position": {"x": 0.1, "y": 0.6, "z": float(z)}, "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}}
+            bag.write(
+                "/pg/object_pose", enc({"header": {"stamp": _stamp(t), "frame_id": "base_link"}, "pose": pose}), t
+            )
+    track = summarize(path).carried_object
+    assert track.samples == 70 and track.first_z == pytest.approx(0.02) and track.last_z == pytest.approx(0.10)
+    assert track.highest_z == pytest.approx(0.12) and track.rise == pytest.approx(0.08)
+    assert "rose 80.0 mm, highest 0.1200 m" in summarize(path).format()
+    bare = tmp_path / "states.mcap"
+    with BagWriter(bare) as bag:
+        bag.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+        bag.write("/joint_states", encoder("sensor_msgs/msg/JointState")(joint_state(0)), T0)
+    assert summarize(bare).carried_object is None and "object (" not in summarize(bare).format()

@@ -145,6 +145,19 @@ PHYSICS = {
 }
 
 
+def pickup_frames(flange: np.ndarray, object_pose: np.ndarray) -> list[dict]:
+    """The physics block's frames of a pickup along the flange poses ``flange`` (K, 4, 4): the object at
+    ``object_pose`` until the grasp, then lifted 10 cm with the flange."""
+    lift = np.eye(4)
+    lift[2, 3] = 0.1
+    moments = [("at rest", flange[0], object_pose), ("grasped", flange[-1], object_pose)]
+    moments.append(("lifted", lift @ flange[-1], lift @ object_pose))
+    return [
+        {"label": label, "time_s": 1.5 * k, "flange_pose": matrix_to_pose(f), "object_pose": matrix_to_pose(o)}
+        for k, (label, f, o) in enumerate(moments)
+    ]
+
+
 def build_record(out: Path, success: bool = True) -> Path:
     """A realistic record folder. ``success=False``: the trajectory stage failed: a chosen grasp, but no
     keyframes, skeleton, gripper, trajectory or verification."""
@@ -211,7 +224,7 @@ def build_record(out: Path, success: bool = True) -> Path:
                 "bbox_mm": [lo, hi],
             },
             "verification": CHECKS,
-            "physics": PHYSICS,
+            "physics": {**PHYSICS, "pickup_frames": pickup_frames(robot.fk_batch(keyframes), scene.T_base_object)},
             "history": {
                 "trajectory": [[e, 0.02 + math.exp(-e / 2500.0)] for e in range(0, 20001, 500)],
                 "topology": [
@@ -349,6 +362,23 @@ def test_physics_rows(ok_report, failed_report):
     trials = re.findall(r'<td class="(pass|fail)">(PASS|FAIL)</td><td>([^<]*)</td>', physics)
     assert len(trials) == 10 and trials[-1] == ("fail", "FAIL", "pushed away")
     assert "no physics check in this record" in section(failed_report[1], "physics")
+
+
+def test_the_pickup_is_drawn_from_the_simulated_poses(ok_report, tmp_path):
+    """The physics section shows trial 0's frames (one picture per frame, titled with its label and time);
+    a record whose physics block has no frames says how to get them."""
+    path, page, _ = ok_report
+    physics = section(page, "physics")
+    pictures = re.findall(r'<img alt="pickup in simulation" src="data:image/png;base64,([^"]+)"', physics)
+    assert len(pictures) == 1
+    image = Image.open(io.BytesIO(base64.b64decode(pictures[0])))
+    assert image.width > 2.5 * image.height  # three frames side by side
+    folder = shutil.copytree(path.parent, tmp_path / "no_frames")
+    record = json.loads((folder / "design.json").read_text())
+    del record["physics"]["pickup_frames"]
+    (folder / "design.json").write_text(json.dumps(record))
+    bare = section(write_report(folder).read_text(), "physics")
+    assert "pickup in simulation" not in bare and "holds no pickup frames" in bare and "./pg simulate" in bare
 
 
 def test_failed_record_renders_with_its_error(failed_report):

@@ -4,6 +4,7 @@ and the same seed must give the same numbers."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -101,6 +102,30 @@ def test_the_peg_lifts_the_block_and_the_mount_plate_alone_does_not():
     plate = PickupRun(design, params, spec=scene(design, with_peg=False)).trial(0)
     assert not plate.success, plate
     assert plate.reason == "slid out" and abs(plate.rise) < 0.001, plate
+
+
+def test_trial_zero_keeps_its_moments_for_the_report():
+    """Trial 0 records the object and flange at rest, halfway in, grasped, lifting, lifted and settled: the
+    object where it was placed until the grasp, 9 cm up and carried with the flange by the end; a later trial
+    keeps trial 0's frames."""
+    design = tunnel_design()
+    run = PickupRun(design, SimParams(trials=2), spec=scene(design, with_peg=True))
+    assert run.trial(0).success
+    frames = run.frames
+    assert [frame.label for frame in frames] == ["at rest", "inserting", "grasped", "lifting", "lifted", "settled"]
+    assert all(a.time < b.time for a, b in itertools.pairwise(frames))
+    rest, grasped, lifted, settled = frames[0], frames[2], frames[4], frames[5]
+    assert np.linalg.norm(rest.object_pose[:3, 3] - design.object_pose[:3, 3]) < 0.001
+    assert np.linalg.norm(grasped.object_pose[:3, 3] - design.object_pose[:3, 3]) < 0.003
+    assert settled.object_pose[2, 3] - rest.object_pose[2, 3] > 0.09
+    carried = [np.linalg.inv(frame.flange) @ frame.object_pose for frame in (lifted, settled)]
+    assert np.linalg.norm(carried[0][:3, 3] - carried[1][:3, 3]) < 0.001
+    run.trial(1)
+    assert run.frames == frames
+    stored = simulate_design(design, SimParams(trials=1, tilt_rate=2.0), spec=scene(design, with_peg=True))
+    record = stored.to_record()["pickup_frames"]
+    assert [frame["label"] for frame in record][-1] == "settled"
+    assert all(len(frame["flange_pose"]) == 7 and len(frame["object_pose"]) == 7 for frame in record)
 
 
 def test_placement_errors_stay_in_their_bounds_and_trial_zero_is_exact():

@@ -30,6 +30,7 @@ from pg_bringup.report.shading import (
     scene_axes,
 )
 from pg_core.robot import default_robot
+from pg_core.transforms import pose_to_matrix
 
 PICTURE_FACES = 12000  # faces drawn per still picture at most (decimated above): Agg time grows with them
 FILM_FACES = 3000  # faces per filmstrip frame
@@ -169,8 +170,7 @@ def picture_filmstrip(view: RecordView, frames: int = FILM_FRAMES) -> bytes:
     limits = cube_limits(np.concatenate(extra), pad=0.0)
     fig = plt.figure(figsize=(3.0 * frames, 3.5))
     for k, ((moving, lines), pose) in enumerate(zip(scenes, poses)):
-        ax = scene_axes(fig, (1, frames, k + 1), FILM_VIEW, limits, axes_on=False, zoom=1.45)
-        draw_parts(ax, [obj_part, *moving], FILM_VIEW, view.floor_mm(), limits)
+        ax = _strip_axes(fig, view, frames, k, [obj_part, *moving], limits)
         if lines is not None:
             ax.add_collection3d(Line3DCollection(list(lines), colors=FINGER_RGB, linewidths=2.2, zorder=4))
         ax.plot(*path.T, color="black", lw=0.8, ls="--", zorder=4)
@@ -179,5 +179,51 @@ def picture_filmstrip(view: RecordView, frames: int = FILM_FRAMES) -> bytes:
         ax.set_title(f"{k + 1}. {where}", fontsize=13)
     what = "gripper" if skeleton is None else "skeleton (no gripper in the record)"
     fig.suptitle(f"Insert motion along the {n} keyframes: {what} and object, base frame", fontsize=15)
+    fig.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=0.78, wspace=0.0)
+    return png(fig)
+
+
+def _strip_axes(fig, view: RecordView, frames: int, index: int, parts: list[Part], limits) -> object:
+    """Frame ``index`` of a strip of ``frames`` pictures, ``parts`` drawn in it (one viewpoint and scale)."""
+    ax = scene_axes(fig, (1, frames, index + 1), FILM_VIEW, limits, axes_on=False, zoom=1.45)
+    draw_parts(ax, parts, FILM_VIEW, view.floor_mm(), limits)
+    return ax
+
+
+def pickup_frames(view: RecordView) -> list[tuple[str, float, np.ndarray, np.ndarray]]:
+    """The physics block's pickup frames as (label, time s, flange pose, object pose), poses 4×4 in the
+    base frame in mm; :class:`MissingPartError` when the record holds none."""
+    physics = view.record.get("physics")
+    frames = physics.get("pickup_frames") if isinstance(physics, dict) else None
+    if not frames:
+        raise MissingPartError("the physics block holds no pickup frames (./pg simulate RECORD_DIR adds them)")
+    out = []
+    for frame in frames:
+        flange, placed = pose_to_matrix(frame["flange_pose"]), pose_to_matrix(frame["object_pose"])
+        flange[:3, 3] *= MM
+        placed[:3, 3] *= MM
+        out.append((str(frame["label"]), float(frame["time_s"]), flange, placed))
+    return out
+
+
+def picture_pickup(view: RecordView) -> bytes:
+    """Trial 0 of the physics check as simulated: the gripper at the flange's pose and the object at its
+    simulated pose, at each of the record's pickup frames (one viewpoint, one scale)."""
+    obj = view.need_object()
+    if view.object_pose is None:
+        raise MissingPartError(view.missing.get("object", "the record holds no object pose"))
+    frames = pickup_frames(view)
+    coarse = view.coarse(obj, FILM_FACES // 2)
+    as_designed = np.linalg.inv(view.object_pose)
+    scenes = [
+        [mesh_part(coarse, OBJECT_RGB, pose=placed @ as_designed), *_gripper_parts(view, flange, FILM_FACES)]
+        for _, _, flange, placed in frames
+    ]
+    limits = cube_limits(np.concatenate([p.triangles.reshape(-1, 3) for parts in scenes for p in parts]), pad=0.0)
+    fig = plt.figure(figsize=(3.0 * len(frames), 3.5))
+    for k, (parts, (label, time_s, _, _)) in enumerate(zip(scenes, frames)):
+        ax = _strip_axes(fig, view, len(frames), k, parts, limits)
+        ax.set_title(f"{label}, {time_s:.2f} s", fontsize=13)
+    fig.suptitle("Pickup in MuJoCo, trial 0 (object placed as designed): gripper and object, base frame", fontsize=15)
     fig.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=0.78, wspace=0.0)
     return png(fig)

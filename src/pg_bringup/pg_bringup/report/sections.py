@@ -12,7 +12,13 @@ import numpy as np
 
 from pg_bringup.report.load import MM, RecordView
 from pg_bringup.report.markup import escape, figure, fmt, missing, section, size_text, table, vec
-from pg_bringup.report.pictures import picture_contacts, picture_filmstrip, picture_gripper, picture_skeleton
+from pg_bringup.report.pictures import (
+    picture_contacts,
+    picture_filmstrip,
+    picture_gripper,
+    picture_pickup,
+    picture_skeleton,
+)
 from pg_bringup.report.plots import phase_spans, plot_convergence, plot_joints
 from pg_core.record import REPORT_NAME
 
@@ -173,7 +179,13 @@ def physics_section(view: RecordView) -> str:
         "±sim.place_xy and ±sim.place_yaw; roll and tilt from the lifted state until the object leaves (360° at "
         "most).</p>"
     )
-    return section("Physics", note + summary + trials, "physics")
+    pictures = figure(
+        view,
+        picture_pickup,
+        "pickup in simulation",
+        "Trial 0 as simulated: approach, insert, lift and settle, the object where MuJoCo put it.",
+    )
+    return section("Physics", note + summary + pictures + trials, "physics")
 
 
 def grasp_section(view: RecordView) -> str:

@@ -55,6 +55,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from pg_core.params import SimParams
+from pg_core.transforms import matrix_to_pose
 from pg_sim.physics.design import Design, design_scene
 from pg_sim.physics.scene import Part, SceneSpec, Simulation
 
@@ -88,6 +89,25 @@ class Trial:
 
 
 @dataclass
+class PickupFrame:
+    """A moment of trial 0 as the report draws it: its label, the simulated time from the trial's start (s),
+    and the flange (tool0) and object poses then (4×4, base frame, m)."""
+
+    label: str
+    time: float
+    flange: np.ndarray
+    object_pose: np.ndarray
+
+    def to_record(self) -> dict[str, Any]:
+        return {
+            "label": self.label,
+            "time_s": self.time,
+            "flange_pose": matrix_to_pose(self.flange),
+            "object_pose": matrix_to_pose(self.object_pose),
+        }
+
+
+@dataclass
 class PhysicsResult:
     """The physics block of a design record (see :meth:`to_record`)."""
 
@@ -100,6 +120,7 @@ class PhysicsResult:
     decompose_s: float
     params: dict[str, Any]
     model: dict[str, Any] = field(default_factory=dict)
+    frames: list[PickupFrame] = field(default_factory=list)
 
     @property
     def pickups(self) -> int:
@@ -131,6 +152,7 @@ class PhysicsResult:
             },
             "params": self.params,
             "model": self.model,
+            "pickup_frames": [frame.to_record() for frame in self.frames],
         }
 
 
@@ -212,6 +234,7 @@ class PickupRun:
         self.corners = box_corners(design.object_mesh.bounds)
         self.com = np.asarray(self.spec.free.com, dtype=float)
         self.lifted_state: np.ndarray | None = None  # the state at the end of trial 0, when it succeeded
+        self.frames: list[PickupFrame] = []  # trial 0 at its moments (see frame_steps)
         self.sim_s = 0.0
         self.start_index = self._first_near_index()
 
@@ -263,6 +286,8 @@ class PickupRun:
         start_time = sim.time
         hold(sim, path[self.start_index], REST_TIME)
         rest = sim.object_pose()
+        frame_steps = self.frame_steps() if index == 0 else {}
+        frames = [PickupFrame("at rest", sim.time - start_time, path[self.start_index], rest)] if index == 0 else []
         rest_com = self._com_world(rest)
         flange_rise = max(float(path[-1][2, 3] - path[self.lift_index][2, 3]), MIN_RISE)
         need_rise = RISE_FRACTION * flange_rise
@@ -277,6 +302,8 @@ class PickupRun:
             k = min(step, len(path) - 1)
             sim.drive(path[k], path[min(k + 1, len(path) - 1)])
             sim.step()
+            if step in frame_steps:
+                frames.append(PickupFrame(frame_steps[step], sim.time - start_time, path[k], sim.object_pose()))
             if step % CHECK_EVERY and step not in (self.lift_index, total - window, total - 1):
                 continue
             pose = sim.object_pose()
@@ -288,6 +315,8 @@ class PickupRun:
                 turned = turned_angle(rest[:3, :3], pose[:3, :3])
                 if moved > ABANDON_DISTANCE or turned > ABANDON_ANGLE:
                     abandoned = True
+                    if index == 0:
+                        frames.append(PickupFrame("given up", sim.time - start_time, path[k], pose))
                     break
             elif step == self.lift_index:
                 moved = float(np.linalg.norm(com[:2] - rest_com[:2]))
@@ -314,8 +343,10 @@ class PickupRun:
                 reason = "slid out"
         elapsed = sim.time - start_time
         self.sim_s += elapsed
-        if index == 0 and success:
-            self.lifted_state = sim.save()
+        if index == 0:
+            self.frames = frames
+            if success:
+                self.lifted_state = sim.save()
         return Trial(
             index=index,
             dx=dx,
@@ -329,6 +360,19 @@ class PickupRun:
             turned_before_lift=turned,
             sim_s=elapsed,
         )
+
+    def frame_steps(self) -> dict[int, str]:
+        """The steps of a trial drawn as pickup frames, by label: halfway in, the grasp (the lift begins), the
+        end of the lift and the end of the settle time."""
+        last = len(self.path) - 1
+        total = last + round(self.params.settle_time / self.sim.timestep)
+        return {
+            (self.start_index + self.lift_index) // 2: "inserting",
+            self.lift_index: "grasped",
+            (self.lift_index + last) // 2: "lifting",
+            last: "lifted",
+            total - 1: "settled",
+        }
 
     def leave_angle(self, axis_in_flange: np.ndarray | None = None, forward_tilt: bool = False) -> float:
         """Angle (rad) the flange turned, from the lifted state of trial 0, when the object left the gripper
@@ -454,4 +498,5 @@ def simulate_design(
             "body_mu": design.body_mu,
             "floor_mu": design.floor_mu,
         },
+        frames=run.frames,
     )

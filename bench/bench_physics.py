@@ -8,6 +8,7 @@ what the first check of a new gripper costs. Records are read, never written.
 
     python bench/bench_physics.py out/pallet out/bunny            # 10 trials + the 3 post-grasp tests each
     python bench/bench_physics.py --cold --trials 10 out/*/
+    python bench/bench_physics.py --threads 1 out/mug        # one trial or test at a time
 """
 
 from __future__ import annotations
@@ -25,19 +26,19 @@ import json, sys
 from pg_core.params import SimParams
 from pg_sim.physics.design import load_design
 from pg_sim.physics.protocol import simulate_design
-params = SimParams(trials=int(sys.argv[2]), seed=int(sys.argv[3]))
+params = SimParams(trials=int(sys.argv[2]), seed=int(sys.argv[3]), threads=int(sys.argv[4]))
 block = simulate_design(load_design(sys.argv[1], params), params).to_record()
 print(json.dumps(block))
 """
 
 
-def run_one(record: Path, trials: int, seed: int, cold: bool) -> dict:
+def run_one(record: Path, trials: int, seed: int, threads: int, cold: bool) -> dict:
     env = dict(os.environ)
     with tempfile.TemporaryDirectory(prefix="pg-physics-cache-") as cache:
         if cold:
             env["PG_CACHE_DIR"] = cache
         done = subprocess.run(
-            [sys.executable, "-c", CHILD, str(record), str(trials), str(seed)],
+            [sys.executable, "-c", CHILD, str(record), str(trials), str(seed), str(threads)],
             capture_output=True,
             text=True,
             env=env,
@@ -57,6 +58,7 @@ def main() -> int:
     parser.add_argument("records", nargs="+", help="design record folders")
     parser.add_argument("--trials", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=2, help="sim.threads: trials and tests at once")
     parser.add_argument("--cold", action="store_true", help="start each record with an empty decomposition cache")
     args = parser.parse_args()
     header = (
@@ -66,7 +68,7 @@ def main() -> int:
     print(header)
     print("-" * len(header))
     for record in map(Path, args.records):
-        block = run_one(record, args.trials, args.seed, args.cold)
+        block = run_one(record, args.trials, args.seed, args.threads, args.cold)
         if "error" in block:
             print(f"{record.name:<24} error: {block['error']}")
             continue

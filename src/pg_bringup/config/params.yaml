@@ -114,3 +114,4 @@
       floor_mu: 0.4  # 1 [0.0, 5.0]: friction of the floor (table top) on the object
       object_density: 1240.0  # kg/m^3 [1.0, 30000.0]: object density (PLA) when the record states no topopt.object_mass
       twin: true  # 1: the simulated arm carries the design's object in MuJoCo during a pick (/pg/object_pose)
+      threads: 2  # 1 [1, 64]: trials and post-grasp tests simulated at once (one MuJoCo model copy each; same numbers)

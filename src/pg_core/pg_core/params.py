@@ -222,6 +222,9 @@ class SimParams:
     twin: bool = _p(
         True, "1", None, None, "the simulated arm carries the design's object in MuJoCo during a pick (/pg/object_pose)"
     )
+    threads: int = _p(
+        2, "1", 1, 64, "trials and post-grasp tests simulated at once (one MuJoCo model copy each; same numbers)"
+    )
 
 
 @dataclass

@@ -138,14 +138,18 @@ def test_placement_errors_stay_in_their_bounds_and_trial_zero_is_exact():
     assert np.abs(draws[:, :2]).max() > 0.0025, "the draws do not cover their range"
 
 
-def test_the_same_seed_gives_the_same_numbers():
+def test_the_same_seed_gives_the_same_numbers_on_one_thread_or_several():
+    """Three trials and the tests on one thread, then on three (each on its own copy of the model, in
+    whatever order they finish): the same record, number for number."""
     design = tunnel_design()
-    params = SimParams(trials=3, seed=11, tilt_rate=2.0)
+    params = SimParams(trials=3, seed=11, tilt_rate=2.0, threads=1)
     first = simulate_design(design, params, spec=scene(design, with_peg=True)).to_record()
-    second = simulate_design(design, params, spec=scene(design, with_peg=True)).to_record()
+    threaded = SimParams(trials=3, seed=11, tilt_rate=2.0, threads=3)
+    second = simulate_design(design, threaded, spec=scene(design, with_peg=True)).to_record()
     for result in (first, second):
         result.pop("wall_s")
         result.pop("decompose_s")
+        result.pop("params")
     assert first == second
     assert first["pickups"] == 3 and first["roll_cw_deg"] == pytest.approx(360.0)
     other = simulate_design(design, SimParams(trials=3, seed=12, tilt_rate=2.0), spec=scene(design, with_peg=True))

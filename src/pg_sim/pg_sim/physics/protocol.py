@@ -46,7 +46,10 @@ Angles in the result are degrees (as in Table 2); every other value is SI.
 from __future__ import annotations
 
 import math
+import queue
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -235,7 +238,8 @@ class PickupRun:
         self.com = np.asarray(self.spec.free.com, dtype=float)
         self.lifted_state: np.ndarray | None = None  # the state at the end of trial 0, when it succeeded
         self.frames: list[PickupFrame] = []  # trial 0 at its moments (see frame_steps)
-        self.sim_s = 0.0
+        self._sim_times: list[float] = []  # simulated seconds of each trial and test, in the order they ended
+        self._sim_time_lock = threading.Lock()
         self.start_index = self._first_near_index()
 
     def _first_near_index(self) -> int:
@@ -276,9 +280,11 @@ class PickupRun:
     def _com_world(self, pose: np.ndarray) -> np.ndarray:
         return pose[:3, :3] @ self.com + pose[:3, 3]
 
-    def trial(self, index: int) -> Trial:
-        """Run pickup trial ``index`` (see the module for the protocol and the verdict)."""
-        sim, path, params = self.sim, self.path, self.params
+    def trial(self, index: int, sim: Simulation | None = None) -> Trial:
+        """Run pickup trial ``index`` (see the module for the protocol and the verdict) on ``sim`` (by default
+        the run's own; another thread passes a :meth:`Simulation.clone`)."""
+        sim = sim or self.sim
+        path, params = self.path, self.params
         dx, dy, dyaw = self.placement(index)
         sim.restore(sim.initial)
         sim.set_floor(True)
@@ -342,7 +348,7 @@ class PickupRun:
             else:
                 reason = "slid out"
         elapsed = sim.time - start_time
-        self.sim_s += elapsed
+        self._add_sim_time(elapsed)
         if index == 0:
             self.frames = frames
             if success:
@@ -374,14 +380,16 @@ class PickupRun:
             total - 1: "settled",
         }
 
-    def leave_angle(self, axis_in_flange: np.ndarray | None = None, forward_tilt: bool = False) -> float:
+    def leave_angle(
+        self, axis_in_flange: np.ndarray | None = None, forward_tilt: bool = False, sim: Simulation | None = None
+    ) -> float:
         """Angle (rad) the flange turned, from the lifted state of trial 0, when the object left the gripper
         (``sim.max_angle`` when it stayed). ``axis_in_flange``: the rotation axis in tool0 axes; or
         ``forward_tilt`` for the axis that turns the tool downward (see the module)."""
         if self.lifted_state is None:
             raise RuntimeError("trial 0 did not lift the object: there is no lifted state to test from")
         return leave_angle(
-            self.sim,
+            sim or self.sim,
             self.lifted_state,
             self.path[-1],
             self.com,
@@ -392,7 +400,15 @@ class PickupRun:
         )
 
     def _add_sim_time(self, seconds: float) -> None:
-        self.sim_s += seconds
+        with self._sim_time_lock:
+            self._sim_times.append(seconds)
+
+    @property
+    def sim_s(self) -> float:
+        """Simulated seconds of the trials and tests run so far (an exactly rounded sum, whatever order the
+        threads ended in)."""
+        with self._sim_time_lock:
+            return math.fsum(self._sim_times)
 
 
 def hold(sim: Simulation, pose: np.ndarray, seconds: float) -> None:
@@ -460,6 +476,48 @@ def leave_angle(
     return float(angle)
 
 
+POST_GRASP_TESTS = (  # (axis in tool0 axes or None, forward tilt, sign of the angle as Table 2 gives it)
+    (np.array([0.0, 0.0, 1.0]), False, 1.0),
+    (np.array([0.0, 0.0, -1.0]), False, -1.0),
+    (None, True, 1.0),
+)
+
+
+def run_protocol(run: PickupRun, threads: int) -> tuple[list[Trial], tuple[float | None, ...]]:
+    """The trials of ``run`` and its post-grasp angles (roll CW, roll CCW, tilt; degrees, None when trial 0
+    failed), on ``threads`` copies of its simulation at once. Every trial and test restarts from a saved
+    state and MuJoCo steps deterministically, so the numbers are those of one thread in order."""
+    simulations: queue.SimpleQueue[Simulation] = queue.SimpleQueue()
+    simulations.put(run.sim)
+    for _ in range(max(1, threads) - 1):
+        simulations.put(run.sim.clone())
+
+    def on_a_simulation(task):
+        simulation = simulations.get()
+        try:
+            return task(simulation)
+        finally:
+            simulations.put(simulation)
+
+    def trial_task(index: int):
+        return lambda simulation: run.trial(index, simulation)
+
+    def test_task(axis: np.ndarray | None, forward_tilt: bool, sign: float):
+        return lambda simulation: sign * math.degrees(run.leave_angle(axis, forward_tilt, simulation))
+
+    with ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="physics") as pool:
+        count = run.params.trials
+        nominal = pool.submit(on_a_simulation, trial_task(0)) if count else None
+        others = [pool.submit(on_a_simulation, trial_task(index)) for index in range(1, count)]
+        first = [nominal.result()] if nominal is not None else []
+        tests = []
+        if run.lifted_state is not None:
+            tests = [pool.submit(on_a_simulation, test_task(*test)) for test in POST_GRASP_TESTS]
+        trials = first + [future.result() for future in others]
+        angles = tuple(future.result() for future in tests) if tests else (None, None, None)
+    return trials, angles
+
+
 def simulate_design(
     design: Design,
     params: SimParams | None = None,
@@ -467,16 +525,12 @@ def simulate_design(
     spec: SceneSpec | None = None,
 ) -> PhysicsResult:
     """The whole protocol on ``design``: ``sim.trials`` pickups, then the three post-grasp tests from trial 0's
-    lifted state (None when trial 0 failed). ``carrier`` and ``spec`` as in :class:`PickupRun`."""
+    lifted state (None when trial 0 failed), ``sim.threads`` of them at once. ``carrier`` and ``spec`` as in
+    :class:`PickupRun`."""
     params = params or SimParams()
     started = time.perf_counter()
     run = PickupRun(design, params, carrier, spec)
-    trials = [run.trial(index) for index in range(params.trials)]
-    cw = ccw = tilt = None
-    if run.lifted_state is not None:
-        cw = math.degrees(run.leave_angle(np.array([0.0, 0.0, 1.0])))
-        ccw = -math.degrees(run.leave_angle(np.array([0.0, 0.0, -1.0])))
-        tilt = math.degrees(run.leave_angle(forward_tilt=True))
+    trials, (cw, ccw, tilt) = run_protocol(run, params.threads)
     kinds = [part.kind for part in run.spec.carrier]
     return PhysicsResult(
         trials=trials,

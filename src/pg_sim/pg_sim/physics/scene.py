@@ -27,6 +27,7 @@ part (they have priority over the free body), so the pads act at their own coeff
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import mujoco
@@ -206,6 +207,14 @@ class Simulation:
         self._state_kind = mujoco.mjtState.mjSTATE_INTEGRATION
         self._state_size = mujoco.mj_stateSize(self.model, self._state_kind)
         self.initial = self.save()
+
+    def clone(self) -> Simulation:
+        """An independent copy (its own model and data) at the initial state: what another thread steps."""
+        other = copy.copy(self)
+        other.model = copy.deepcopy(self.model)
+        other.data = mujoco.MjData(other.model)
+        other.restore(self.initial)
+        return other
 
     def save(self) -> np.ndarray:
         """The full integration state (time, positions, velocities, warm start, ...)."""

@@ -10,6 +10,7 @@ import re
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 import rosproc
 import trimesh
@@ -103,3 +104,35 @@ def test_a_design_past_its_timeout_is_cancelled_and_still_recorded(tmp_path):
     assert "gave up after 15 s" in run.stderr and "Traceback" not in run.stderr
     rec = json.loads((out / "design.json").read_text())
     assert rec["success"] is False and rec["error"]["name"] == "CANCELED"
+
+
+def low_table(path: Path, underside: float) -> None:
+    """An 8 × 3 cm bar, 1.5 cm thick, on a 2 cm wide stem, its underside ``underside`` (m) above the floor:
+    the only surface that can carry it is too low for the default floors."""
+    bar = trimesh.creation.box(bounds=[(-0.04, -0.015, underside), (0.04, 0.015, underside + 0.015)])
+    stem = trimesh.creation.box(bounds=[(-0.01, -0.015, 0.0), (0.01, 0.015, underside + 0.001)])
+    trimesh.boolean.union([bar, stem], engine="manifold").export(path)
+
+
+def test_a_part_held_only_near_the_floor_is_designed_at_lower_floors_and_says_so(tmp_path):
+    """A table whose bar is 9 mm up: the defaults find no stable GC, the run finds the floors its hold
+    needs, designs at them and records the change; a bar 6 mm up is too low for any finger, and the error
+    says how high a hold must be."""
+    low_table(tmp_path / "table9.stl", 0.009)
+    out = tmp_path / "table9"
+    run = pg("design", str(tmp_path / "table9.stl"), "--quick", "--out", str(out), *FASTER, timeout=900)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    assert "adjusted (candidates): grasp.contact_floor_clearance 0.01 → 0.001" in run.stdout
+    rec = read_record(out)
+    (adjustment,) = rec["adjustments"]
+    assert "9.0 mm above the floor" in adjustment["reason"] and adjustment["first_error"]
+    changed = {change["parameter"]: change["to"] for change in adjustment["changes"]}
+    assert rec["parameters"]["grasp"]["contact_floor_clearance"] == changed["grasp.contact_floor_clearance"]
+    assert rec["parameters"]["traj"]["skeleton_floor_clearance"] == changed["traj.skeleton_floor_clearance"] < 0.0075
+    contacts = np.array([contact["position"] for contact in rec["grasp"]["contacts"]])
+    assert np.isclose(contacts[:, 2], 0.009, atol=1e-6).any()  # held by the bar's underside
+    low_table(tmp_path / "table6.stl", 0.006)
+    run = pg("design", str(tmp_path / "table6.stl"), "--quick", "--out", str(tmp_path / "table6"), timeout=600)
+    assert run.returncode == 1 and "NO_STABLE_CANDIDATE" in run.stderr
+    assert "a finger needs a hold at least 8.2 mm up" in run.stderr
+    assert read_record(tmp_path / "table6")["adjustments"] == []

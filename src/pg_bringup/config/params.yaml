@@ -19,6 +19,7 @@
       max_draws: 300000  # 1 [0, 100000000]: most GCs drawn in all when collecting stable ones
       theta_max_deg: 80.0  # deg [0.0, 90.0]: largest angle between a contact's escape velocity and normal
       contact_floor_clearance: 0.01  # m [0.0, 1.0]: contacts must lie this far above the floor
+      low_hold_retry: true  # 1: when no GC is stable at the default floors and the part's holds lie near the floor, try once more at the lower contact and skeleton floors they need (pg_grasp.low_holds; recorded under adjustments)
       torque_scale: 0.0  # m [0.0, 10.0]: length that turns torque into force in the wrench metric; 0 = object's bounding radius
       reach_starts: 8  # 1 [1, 1000]: random starts of the reachability gradient search
       reach_iters: 500  # 1 [1, 100000]: gradient iterations per start

@@ -282,6 +282,9 @@ def summary(result) -> None:
     doc = json.loads(record.read_text()) if record is not None and record.is_file() else {}
     verdict = "SUCCESS" if result.success else f"FAILED ({ErrorCode(result.error.code).name}): {result.error.message}"
     lines = [f"design: {verdict}", f"record: {record.parent if record is not None else 'not written'}"]
+    for adjustment in doc.get("adjustments", []):
+        changes = ", ".join(f"{c['parameter']} {c['from']:g} → {c['to']:.4g}" for c in adjustment["changes"])
+        lines.append(f"adjusted ({adjustment['stage']}): {changes} m; {adjustment['reason']}")
     if "gripper" in doc:
         g = doc["gripper"]
         lines.append(f"gripper: {g['mass_g']:.1f} g, {g['volume_cm3']:.1f} cm3, voxel {g['voxel_mm']:.1f} mm")

@@ -38,6 +38,7 @@ from pg_core.errors import ErrorCode, PgError
 from pg_core.paths import check_within
 from pg_core.record import OutputFolderError, check_output_folder, plain, write_record
 from pg_core.robot import JOINT_NAMES
+from pg_grasp.low_holds import floors_to_retry
 from pg_msgs.action import DesignGripper, ExecutePick, OptimizeTopology, OptimizeTrajectory
 from pg_msgs.srv import GenerateGraspCandidates, LoadScene
 from pg_pick.timing import plan_pick, write_trajectory_csv
@@ -181,7 +182,7 @@ class Orchestrator(Node):
             run.scene = scene_from_spec(goal.object, run.params, self.mesh_roots)
             for repair in run.scene.repairs:
                 self.get_logger().warning(f"the object mesh: {repair}")
-            cands = self._once_more_if_lost("asking for candidates", lambda: self.stage_candidates(goal, ctx, run))
+            cands = self.candidates_or_lower_floors(goal, ctx, run)
             stage = "trajectory"
             wins = self.stage_trajectory(goal, ctx, run, cands)
             stages = {"name": "topology"}
@@ -251,6 +252,43 @@ class Orchestrator(Node):
             setattr(result, f"{key}_seconds", float(run.timing.get(f"{key}_s", 0.0)))
         return result
 
+    def candidates_or_lower_floors(self, goal, ctx: GoalContext, run: RunOutcome) -> list:
+        """The candidates; when none is stable at the default floors and the part's holds lie near the
+        floor, once more at the floors :func:`pg_grasp.low_holds.floors_to_retry` finds, which then hold for
+        every later stage (``run.adjustments`` records the change). When no floor would do, the error says
+        how high a hold must be."""
+
+        def ask() -> list:
+            return self._once_more_if_lost("asking for candidates", lambda: self.stage_candidates(goal, ctx, run))
+
+        try:
+            return ask()
+        except PgError as exc:
+            scene = run.scene
+            holds = floors_to_retry(exc.code, scene.mesh, scene.floor_z, scene.gravity_dir, run.params)
+            if holds is None:
+                raise
+            if not holds.changes:
+                raise PgError(exc.code, f"{exc.message}; {holds.reason}") from exc
+            first_error = exc.message
+        changes = ", ".join(f"{c.name} {c.before:g} → {c.after:.4g} m" for c in holds.changes)
+        self.get_logger().warning(f"no stable candidate: {holds.reason}; trying once more with {changes}")
+        ctx.feedback(stage="candidates", progress=0.0, detail=f"holds near the floor: trying {changes}")
+        goal.parameters.overrides = [*goal.parameters.overrides, *parameters_msg(holds.overrides()).overrides]
+        run.params = parameters_from_msg(goal.parameters, self.params)
+        run.adjustments.append(
+            {
+                "stage": "candidates",
+                "reason": holds.reason,
+                "first_error": first_error,
+                "changes": [change.to_record() for change in holds.changes],
+            }
+        )
+        try:
+            return ask()
+        except PgError as exc:
+            raise PgError(exc.code, f"{exc.message} (also with {changes}: {holds.reason})") from exc
+
     def stage_candidates(self, goal, ctx: GoalContext, run: RunOutcome) -> list:
         t = time.monotonic()
         ctx.feedback(stage="candidates", progress=0.0, detail="sampling and ranking grasp configurations")
@@ -258,7 +296,7 @@ class Orchestrator(Node):
         req = GenerateGraspCandidates.Request(object=goal.object, parameters=goal.parameters)
         watch = NodeWatch(self, "pg_grasp")
         resp = self._wait(self.grasp.call_async(req), ctx, watch=watch)
-        run.timing["candidates_s"] = time.monotonic() - t
+        run.timing["candidates_s"] = run.timing.get("candidates_s", 0.0) + time.monotonic() - t
         run.counts.update(sampled=resp.sampled, stable=resp.stable, reachable=resp.reachable)
         if resp.error.code != ErrorCode.OK:
             raise PgError(resp.error.code, resp.error.message)

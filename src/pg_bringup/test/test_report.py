@@ -364,6 +364,25 @@ def test_physics_rows(ok_report, failed_report):
     assert "no physics check in this record" in section(failed_report[1], "physics")
 
 
+def test_the_summary_names_the_parameters_the_run_changed(ok_report, tmp_path):
+    path, page, _ = ok_report
+    assert "Adjusted in" not in section(page, "summary")
+    folder = shutil.copytree(path.parent, tmp_path / "adjusted")
+    record = json.loads((folder / "design.json").read_text())
+    record["adjustments"] = [
+        {
+            "stage": "candidates",
+            "reason": "the part's highest down-facing surface lies 9.0 mm above the floor",
+            "first_error": "no GC is stable under gravity",
+            "changes": [{"parameter": "grasp.contact_floor_clearance", "from": 0.01, "to": 0.001}],
+        }
+    ]
+    (folder / "design.json").write_text(json.dumps(record))
+    summary = section(write_report(folder).read_text(), "summary")
+    assert "Adjusted in the candidates stage:</b> grasp.contact_floor_clearance 0.01 → 0.001 m" in summary
+    assert "9.0 mm above the floor" in summary and "no GC is stable under gravity" in summary
+
+
 def test_the_pickup_is_drawn_from_the_simulated_poses(ok_report, tmp_path):
     """The physics section shows trial 0's frames (one picture per frame, titled with its label and time);
     a record whose physics block has no frames says how to get them."""

@@ -105,7 +105,23 @@ def summary_section(view: RecordView) -> str:
     cells = "".join(
         f'<div class="card"><div class="k">{escape(k)}</div><div class="v">{escape(v)}</div></div>' for k, v in cards
     )
-    return section("Summary", f'<div class="cards">{cells}</div>', "summary")
+    return section("Summary", f'<div class="cards">{cells}</div>{adjustments_text(record)}', "summary")
+
+
+def adjustments_text(record: dict) -> str:
+    """A paragraph per parameter change the run made on its own (the record's ``adjustments``), or ""."""
+    paragraphs = []
+    for adjustment in record.get("adjustments") or []:
+        changes = ", ".join(
+            f"{change.get('parameter')} {fmt(change.get('from'))} → {fmt(change.get('to'))} m"
+            for change in adjustment.get("changes") or []
+        )
+        paragraphs.append(
+            f"<p><b>Adjusted in the {escape(str(adjustment.get('stage', '')))} stage:</b> {escape(changes)} "
+            f"({escape(str(adjustment.get('reason', '')))}; without it: "
+            f"{escape(str(adjustment.get('first_error', '')))})</p>"
+        )
+    return "".join(paragraphs)
 
 
 def verification_table(checks: dict[str, Any]) -> str:

@@ -31,6 +31,11 @@ def stamp_ns(stamp: Any) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
+def set_stamp(stamp: Any, nanoseconds: int) -> None:
+    """Write integer nanoseconds into a ``builtin_interfaces/Time`` (the inverse of :func:`stamp_ns`)."""
+    stamp.sec, stamp.nanosec = divmod(int(nanoseconds), 1_000_000_000)
+
+
 def trajectory_points(msg: Any) -> list[TrajectoryPoint]:
     """A JointTrajectory's points as :class:`TrajectoryPoint` (values in the message's joint order)."""
     return [

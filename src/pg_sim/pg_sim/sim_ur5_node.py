@@ -54,7 +54,7 @@ from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory
 
 from pg_core.params import ParamError
-from pg_core.robot import UR5, default_robot
+from pg_core.robot import BASE_FRAME, UR5, default_robot
 from pg_core.transforms import matrix_to_pose
 from pg_msgs.srv import LoadScene
 from pg_pick.joint_trajectory import Verdict
@@ -64,6 +64,7 @@ from pg_pick.ur_interface import (
     STREAM_TOPIC,
     TRAJECTORY_TOPIC,
     seconds,
+    set_stamp,
     trajectory_points,
 )
 from pg_ros.node_params import declare_params
@@ -202,8 +203,8 @@ class SimUR5Node(Node):
 
     def _publish_object(self, twin: ObjectTwin, stamp_ns: int) -> None:
         msg = PoseStamped()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
-        msg.header.frame_id = "base_link"
+        set_stamp(msg.header.stamp, stamp_ns)
+        msg.header.frame_id = BASE_FRAME
         x, y, z, qx, qy, qz, qw = matrix_to_pose(twin.object_pose())
         msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = float(x), float(y), float(z)
         msg.pose.orientation.x, msg.pose.orientation.y = float(qx), float(qy)
@@ -257,7 +258,7 @@ class SimUR5Node(Node):
 
     def publish_state(self, sample: JointStateSample, stamp_ns: int) -> None:
         msg = JointState()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        set_stamp(msg.header.stamp, stamp_ns)
         msg.name = list(sample.name)
         msg.position = [float(v) for v in sample.position]
         msg.velocity = [float(v) for v in sample.velocity]

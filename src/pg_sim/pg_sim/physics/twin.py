@@ -18,9 +18,9 @@ from scipy.spatial.transform import Rotation
 
 from pg_core.params import SimParams
 from pg_sim.physics.design import Design, design_scene
+from pg_sim.physics.protocol import REST_TIME, hold
 from pg_sim.physics.scene import SceneSpec, Simulation
 
-REST_TIME = 0.2  # s: the object settles on the floor before the first pose is followed
 MAX_STEP_GAP = 1.0  # s: a longer gap between two poses is integrated as this much (the arm was not driven)
 
 
@@ -53,9 +53,7 @@ class ObjectTwin:
         self.com = np.asarray(self.sim.spec.free.com, dtype=float)
         self.sim.place_object(design.object_pose)
         self._flange = np.asarray(flange_pose, dtype=float)
-        for _ in range(round(REST_TIME / self.sim.timestep)):
-            self.sim.drive(self._flange, self._flange)
-            self.sim.step()
+        hold(self.sim, self._flange, REST_TIME)  # the object settles on the floor, as before a pickup trial
         self._time = float(start_time)
         self.rest_com = self.com_position()
 
@@ -75,7 +73,6 @@ class ObjectTwin:
             for step in range(steps):
                 self.sim.drive(poses[step], poses[step + 1])
                 self.sim.step()
-        if steps:
             self._time += steps * self.sim.timestep
         self._flange = flange_pose
 

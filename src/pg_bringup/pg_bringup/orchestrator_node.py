@@ -10,6 +10,7 @@ cancel stops every stage; a failure anywhere ends with a specific reason and sti
 
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
 import sys
@@ -85,6 +86,17 @@ class NodeLostError(PgError):
 
 class CanceledError(Exception):
     """The goal was cancelled while a stage ran."""
+
+
+@contextlib.contextmanager
+def staged_record(run: RunOutcome, prefix: str):
+    """The run's record as it would be written, in a temporary folder made here (yielded) and removed after."""
+    staging = Path(tempfile.mkdtemp(prefix=prefix))
+    try:
+        record, files = build_record(run)
+        yield write_record(staging / "record", record, files).parent
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)  # made above, holds only the staged copy
 
 
 class Orchestrator(Node):
@@ -458,15 +470,11 @@ class Orchestrator(Node):
             return
         t = time.monotonic()
         ctx.feedback(stage="physics", progress=0.0, detail=f"{sim.trials} pickup trial(s) in MuJoCo")
-        staging = Path(tempfile.mkdtemp(prefix="pg_physics_"))
         try:
-            record, files = build_record(run)
-            write_record(staging / "record", record, files)
-            result = simulate_design(load_design(staging / "record", sim), sim)
+            with staged_record(run, "pg_physics_") as folder:
+                result = simulate_design(load_design(folder, sim), sim)
         except DesignError as exc:
             raise PgError(ErrorCode.INTERNAL, f"the physics check could not read the design: {exc}") from exc
-        finally:
-            shutil.rmtree(staging, ignore_errors=True)  # made above, holds only the staged copy
         run.physics = result.to_record()
         run.timing["physics_s"] = time.monotonic() - t
         ctx.feedback(stage="physics", progress=1.0, detail=f"{result.pickups}/{len(result.trials)} picked up")
@@ -537,17 +545,10 @@ class Orchestrator(Node):
         if not run.params.sim.twin or not self.load_scene.wait_for_service(timeout_sec=0.5):
             return False
         ctx.feedback(stage="execution", progress=0.0, detail="the simulated arm loads the object's twin")
-        staging = Path(tempfile.mkdtemp(prefix="pg_twin_"))
-        try:
-            record, files = build_record(run)
-            write_record(staging / "record", record, files)
+        with staged_record(run, "pg_twin_") as folder:
             answer = self._wait(
-                self.load_scene.call_async(LoadScene.Request(record_dir=str(staging / "record"))),
-                ctx,
-                timeout=SCENE_WAIT,
+                self.load_scene.call_async(LoadScene.Request(record_dir=str(folder))), ctx, timeout=SCENE_WAIT
             )
-        finally:
-            shutil.rmtree(staging, ignore_errors=True)  # made above, holds only the staged copy
         if not answer.success:
             self.get_logger().warning(f"the simulated arm carries no object: {answer.message}")
         return bool(answer.success)

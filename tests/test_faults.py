@@ -85,8 +85,8 @@ def test_stage_nodes_killed_mid_design_do_not_end_it(tmp_path, designs):
     trajectory stage, pg_topopt during topology."""
     design = Design(tmp_path / "pallet", "--set", "traj.successes=2", *SLOWER_CANDIDATES)
     designs.append(design)
-    design.wait_for("[candidates]", timeout=240)
-    time.sleep(2.0)  # the request is in (the feedback comes just before it is sent)
+    design.wait_for("request received", timeout=240, where="pg_grasp")  # the CLI may miss the first feedback
+    time.sleep(1.0)
     design.kill_node("grasp_node")
     design.wait_for("asking for candidates once more", timeout=60, where="orchestrator")
     design.wait_for("[trajectory]", timeout=240)  # both workers hold a candidate from the first look on

@@ -65,6 +65,7 @@ class GraspNode(Node):
 
     def on_request(self, request, response):
         t0 = time.monotonic()
+        self.get_logger().info("request received: sampling and ranking grasp configurations")
         try:
             params = parameters_from_msg(request.parameters, self.params)
             scene = scene_from_spec(request.object, params, self.mesh_roots)

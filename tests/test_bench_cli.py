@@ -77,3 +77,20 @@ def test_the_physics_columns_and_the_papers_table_2(tmp_path):
     row = {"object": "front_key", **found, "paper_pickups_cw_ccw_tilt": named["front_key"]}
     text = bench_cli.write_tables([row], tmp_path)
     assert "| 9/10 | 360 | -35.5 | 21 | 10/10, 170, -162, 68 |" in text
+
+
+def test_set_reaches_every_goal_and_its_children_and_is_stated(tmp_path):
+    """``--set`` goes over the entry's own settings in each goal, travels to the ``--jobs`` children and is
+    written under the tables; a bad one is refused before anything runs."""
+    args = bench_cli.parse(["--set", "sim.trials=0", "--set", "grasp.mu=0.4", "--quick", "--out", str(tmp_path)])
+    entry = next(e for e in bench_cli.objects_module().load_manifest()["objects"] if e.get("params"))
+    goal = bench_cli.goal_for(entry, args)
+    sent = {item.name: item for item in goal.parameters.overrides}
+    assert set(entry["params"]) | {"sim.trials", "grasp.mu"} == set(sent)
+    child = bench_cli.child_command(entry, args, tmp_path / "row.json")
+    assert child[-5:] == ["--set", "sim.trials=0", "--set", "grasp.mu=0.4", "--quick"]
+    text = bench_cli.write_tables([{"object": "a", "success": True}], tmp_path, bench_cli.run_settings(args))
+    assert text.endswith("settings: --quick --set sim.trials=0 --set grasp.mu=0.4\n")
+    assert json.loads((tmp_path / "bench.json").read_text())["settings"][1] == "--set sim.trials=0"
+    refused = pg_bench("--set", "sim.trials=-1", "--only", "pallet")
+    assert refused.returncode == 2 and "sim.trials" in refused.stderr

@@ -32,10 +32,11 @@ from pathlib import Path
 
 from pg_bringup.design_cli import ACTION, ROOT, TIMED_OUT, send, start_graph
 from pg_bringup.design_cli import parser as design_parser
+from pg_bringup.object_args import overrides
 from pg_bringup.ros_client import ClientError, RosClient
 from pg_bringup.supervisor import SupervisorError
 from pg_core.errors import PgError
-from pg_core.params import params_from_dict
+from pg_core.params import ParamError, params_from_dict
 from pg_msgs.action import DesignGripper
 from pg_ros.action_client import LockedActionClient
 from pg_ros.convert import object_spec, parameters_msg
@@ -89,12 +90,23 @@ def parse(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--list", action="store_true", help="print the experiment names, one a line")
     p.add_argument("--only", help="NAME[,NAME...] of the experiments to run")
     p.add_argument("--quick", action="store_true", help="reduced budgets (see ./pg design --help)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override one parameter for every experiment, over the entry's own settings, e.g. --set sim.trials=0",
+    )
     p.add_argument("--out", type=Path, default=ROOT / "out" / "bench")
     p.add_argument("--workers", type=int, default=2, help="pg_traj workers per run")
     p.add_argument("--timeout", type=float, default=3600.0, help="seconds per experiment")
     p.add_argument("--jobs", type=int, default=None, help="experiments at once (default: from the core count)")
     p.add_argument("--row-json", type=Path, help=argparse.SUPPRESS)  # a child's result row (see --jobs)
     args = p.parse_args(argv)
+    try:
+        params_from_dict(overrides(args))
+    except ParamError as exc:
+        p.error(str(exc))
     args.manifest = (args.manifest or objects_module().MANIFEST).resolve()
     if not args.manifest.is_file():
         p.error(f"--manifest {args.manifest}: no such file")
@@ -116,10 +128,11 @@ def goal_for(entry: dict, args: argparse.Namespace) -> DesignGripper.Goal:
     path = entry["path"]
     down = entry["grasp"] == "down"
     pose = None if entry["placement"] == "default" else scene.T_base_object
-    params_from_dict(entry.get("params", {}))  # validated before anything starts
+    settings = {**entry.get("params", {}), **overrides(args)}
+    params_from_dict(settings)  # validated before anything starts
     return DesignGripper.Goal(
         object=object_spec(mesh_path=path, units="m", pose=pose, down=down),
-        parameters=parameters_msg(dict(entry.get("params", {}))),
+        parameters=parameters_msg(settings),
         output_dir=str((args.out / entry["name"]).resolve()),
         execute=False,
         quick=args.quick,
@@ -229,7 +242,14 @@ def table_columns(rows: list[dict]) -> list[str]:
     return [COLUMNS[0], "family", "held_out", *COLUMNS[1:]]
 
 
-def write_tables(rows: list[dict], out: Path) -> str:
+def run_settings(args: argparse.Namespace) -> list[str]:
+    """The options every experiment of the run shared, as given (``--quick``, each ``--set``)."""
+    return (["--quick"] if args.quick else []) + [f"--set {item}" for item in args.set]
+
+
+def write_tables(rows: list[dict], out: Path, settings: list[str] = ()) -> str:
+    """bench.md (returned), bench.csv and bench.json in ``out``; ``settings`` (see run_settings) are stated
+    under the tables."""
     out.mkdir(parents=True, exist_ok=True)
     columns = table_columns(rows)
     med = {k: median(rows, k) for k in COLUMNS[1:-1] if k != "success"}
@@ -257,13 +277,16 @@ def write_tables(rows: list[dict], out: Path) -> str:
             f"| {f['family']} | {f['verified']}/{f['total']} | {f['held_out_verified']}/{f['held_out']} |"
             for f in families
         ]
+    if settings:
+        lines += ["", f"settings: {' '.join(settings)}"]
     text = "\n".join(lines) + "\n"
     (out / "bench.md").write_text(text)
     with open(out / "bench.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
         writer.writeheader()
         writer.writerows(rows)
-    doc = {"rows": rows, "median": med, "paper": PAPER} | ({"families": families} if families else {})
+    doc = {"rows": rows, "median": med, "paper": PAPER, "settings": list(settings)}
+    doc |= {"families": families} if families else {}
     (out / "bench.json").write_text(json.dumps(doc, indent=2) + "\n")
     return text
 
@@ -286,7 +309,7 @@ def main(argv: list[str]) -> int:
         args.row_json.write_text(json.dumps(row) + "\n")
         return 0
     rows = run_serial(entries, args) if args.jobs == 1 or len(entries) == 1 else run_parallel(entries, args)
-    print(write_tables(rows, args.out))
+    print(write_tables(rows, args.out, run_settings(args)))
     return 0 if all(r.get("success") for r in rows) else 1
 
 
@@ -295,7 +318,7 @@ def run_serial(entries: list[dict], args: argparse.Namespace) -> list[dict]:
     for entry in entries:
         print(f"== {entry['name']}", file=sys.stderr, flush=True)
         rows.append(run_one(entry, args))
-        write_tables(rows, args.out)
+        write_tables(rows, args.out, run_settings(args))
     return rows
 
 
@@ -303,6 +326,7 @@ def child_command(entry: dict, args: argparse.Namespace, row_json: Path) -> list
     cmd = [sys.executable, "-m", "pg_bringup.cli", "bench", "--only", entry["name"], "--out", str(args.out)]
     cmd += ["--manifest", str(args.manifest)]
     cmd += ["--workers", str(args.workers), "--timeout", str(args.timeout), "--jobs", "1", "--row-json", str(row_json)]
+    cmd += [part for item in args.set for part in ("--set", item)]
     return cmd + (["--quick"] if args.quick else [])
 
 
@@ -337,5 +361,5 @@ def run_parallel(entries: list[dict], args: argparse.Namespace) -> list[dict]:
                 done[name] = {"object": name, "success": False, "total_s": time.monotonic() - t0,
                               "error": f"the bench process ended with exit code {proc.returncode}"}  # fmt: skip
             print(f"== {name}: {'success' if done[name].get('success') else 'failed'}", file=sys.stderr, flush=True)
-            write_tables(sorted(done.values(), key=lambda r: order[r["object"]]), args.out)
+            write_tables(sorted(done.values(), key=lambda r: order[r["object"]]), args.out, run_settings(args))
     return sorted(done.values(), key=lambda r: order[r["object"]])

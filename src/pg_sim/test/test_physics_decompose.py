@@ -101,9 +101,7 @@ def test_convex_pieces_of_a_convex_pad_is_its_hull_and_a_curved_seat_is_cut_unti
     (only,) = decompose.convex_pieces(box_pad)
     assert len(only) == 8
     # A pad seated on a 20 mm ball: a 10 x 10 x 4 mm block with the ball's cap taken out of its top face.
-    seat = trimesh.creation.box(extents=(0.01, 0.01, 0.004)).difference(
-        trimesh.creation.icosphere(subdivisions=4, radius=0.01).apply_translation((0, 0, 0.002 + 0.01 - 0.0015))
-    )
+    seat = ball_seat()
     hull_gap = decompose.concavity(np.asarray(seat.vertices), np.asarray(seat.faces)).depth
     assert hull_gap > 1e-3, "the seat is not hollow enough for the test"
     pieces = decompose.convex_pieces(seat)
@@ -115,6 +113,35 @@ def test_convex_pieces_of_a_convex_pad_is_its_hull_and_a_curved_seat_is_cut_unti
         # is checked at ten points of each hull face, so a hull may stand a little further out between them.
         assert np.linalg.norm(samples - ball_centre, axis=1).min() > 0.01 - 1.5 * decompose.PIECE_GAP
     assert sum(trimesh.convex.convex_hull(piece).volume for piece in pieces) == pytest.approx(seat.volume, rel=0.1)
+
+
+def ball_seat() -> trimesh.Trimesh:
+    return trimesh.creation.box(extents=(0.01, 0.01, 0.004)).difference(
+        trimesh.creation.icosphere(subdivisions=4, radius=0.01).apply_translation((0, 0, 0.002 + 0.01 - 0.0015))
+    )
+
+
+@pytest.mark.parametrize(
+    "mesh", [notched_block(), ball_seat(), trimesh.creation.annulus(0.01, 0.02, 0.004), wedge(20.0)]
+)
+def test_concavity_is_the_deepest_of_all_its_points_measured_one_by_one(mesh):
+    """The bounded search measures few points exactly; its answer is the one of measuring every point."""
+    vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    found = decompose.concavity(vertices, faces)
+    hull = decompose.spatial.ConvexHull(vertices)
+    points = np.einsum("pk,fkd->fpd", decompose._FACE_POINTS, vertices[hull.simplices]).reshape(-1, 3)
+    nearest, distance, _ = trimesh.proximity.closest_point(trimesh.Trimesh(vertices, faces, process=False), points)
+    deepest = int(np.argmax(distance))
+    assert found.depth == distance[deepest]
+    np.testing.assert_array_equal(found.deepest, nearest[deepest])
+
+
+def test_the_pad_pieces_are_cached_and_read_back_the_same(monkeypatch):
+    first = decompose.convex_pieces(ball_seat())
+    assert list((cache_dir() / "physics").glob("pieces-*.npz")), "nothing was cached"
+    monkeypatch.setattr(decompose, "_cut_pieces", lambda *args: pytest.fail("cut again despite the cache"))
+    again = decompose.convex_pieces(ball_seat())
+    assert len(again) == len(first) and all(np.array_equal(a, b) for a, b in zip(first, again, strict=True))
 
 
 def test_the_physics_block_replaces_one_key_and_leaves_the_rest(tmp_path):

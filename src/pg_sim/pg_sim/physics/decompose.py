@@ -14,8 +14,8 @@
 
 The gripper's boxes are cached on disk (``pg_core.cache.cache_dir()/physics``) under the SHA-256 of the
 mesh's vertex and face arrays and the settings, written atomically like the collision world of the
-trajectory stage; the prisms and the pad pieces take a fraction of a second and are not cached. Units are
-those of the mesh given (the callers pass metres).
+trajectory stage, and so are the pad pieces (seconds each); the prisms take a fraction of a second and are not
+cached. Units are those of the mesh given (the callers pass metres).
 """
 
 from __future__ import annotations
@@ -205,6 +205,9 @@ _FACE_POINTS = np.array(
 )
 
 
+_CONCAVITY_BATCH = 64  # points measured exactly at a time (see concavity)
+
+
 @dataclass(frozen=True)
 class Concavity:
     """How far the convex hull of a closed surface stands proud of it: ``depth`` (its units) is the largest
@@ -217,13 +220,30 @@ class Concavity:
 
 
 def concavity(vertices: np.ndarray, faces: np.ndarray) -> Concavity:
-    """The :class:`Concavity` of a closed surface, measured at ten points of each face of its hull."""
+    """The :class:`Concavity` of a closed surface, measured at ten points of each face of its hull.
+
+    Exact, without measuring every point: the distance from a point to the nearest of some points of the
+    surface (its vertices, edge midpoints and face centroids) bounds its distance to the surface from above,
+    so the points are measured in batches in the order of their bounds, until no bound left exceeds the
+    largest distance found."""
     surface = trimesh.Trimesh(vertices, faces, process=False)
     hull = spatial.ConvexHull(vertices)
     points = np.einsum("pk,fkd->fpd", _FACE_POINTS, vertices[hull.simplices]).reshape(-1, 3)
-    nearest, distance, _ = trimesh.proximity.closest_point(surface, points)
-    farthest = int(np.argmax(distance))
-    return Concavity(float(distance[farthest]), nearest[farthest], vertices[hull.vertices])
+    corners = vertices[faces]
+    on_surface = np.vstack([vertices, corners.mean(axis=1), (corners + np.roll(corners, 1, axis=1)).reshape(-1, 3) / 2])
+    bound = spatial.cKDTree(on_surface).query(points)[0]
+    order = np.argsort(-bound, kind="stable")
+    depth, deepest, deepest_index = -1.0, points[0], len(points)
+    for start in range(0, len(order), _CONCAVITY_BATCH):
+        batch = order[start : start + _CONCAVITY_BATCH]
+        if bound[batch[0]] < depth:
+            break
+        nearest, distance, _ = trimesh.proximity.closest_point(surface, points[batch])
+        # Of equally deep points the first in the hull's order, as one argmax over all of them would pick.
+        for candidate in np.flatnonzero(distance == distance.max()):
+            if distance[candidate] > depth or (distance[candidate] == depth and batch[candidate] < deepest_index):
+                depth, deepest, deepest_index = float(distance[candidate]), nearest[candidate], int(batch[candidate])
+    return Concavity(depth, deepest, vertices[hull.vertices])
 
 
 def _solid_concavity(solid: manifold3d.Manifold) -> Concavity | None:
@@ -264,7 +284,18 @@ def convex_pieces(
     ``max_depth`` cuts. A component that is not a closed manifold is taken as its hull.
 
     Made for the pads, whose faces are shaped to the object they touch: a concave pad's hull would fill the
-    hollow that seats the object and push it away (0.8 mm into a mug's side)."""
+    hollow that seats the object and push it away (0.8 mm into a mug's side). Cached like :func:`voxel_boxes`."""
+    name = _cache_name("pieces", mesh, float(gap_tolerance), int(max_depth))
+    cached = load_cached(name)
+    if cached is not None:
+        return np.split(cached["vertices"], np.cumsum(cached["counts"])[:-1]) if len(cached["counts"]) else []
+    pieces = _cut_pieces(mesh, gap_tolerance, max_depth)
+    counts = np.array([len(piece) for piece in pieces], dtype=np.int64)
+    store_cached(name, vertices=np.concatenate(pieces) if pieces else np.empty((0, 3)), counts=counts)
+    return pieces
+
+
+def _cut_pieces(mesh: trimesh.Trimesh, gap_tolerance: float, max_depth: int) -> list[np.ndarray]:
     pieces: list[np.ndarray] = []
     stack: list[tuple[manifold3d.Manifold, Concavity, int]] = []
     for component in mesh.split(only_watertight=False) if len(mesh.faces) else []:

@@ -505,14 +505,19 @@ def run_protocol(run: PickupRun, threads: int) -> tuple[list[Trial], tuple[float
     def test_task(axis: np.ndarray | None, forward_tilt: bool, sign: float):
         return lambda simulation: sign * math.degrees(run.leave_angle(axis, forward_tilt, simulation))
 
-    with ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="physics") as pool:
+    threads = max(1, threads)
+    with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="physics") as pool:
         count = run.params.trials
         nominal = pool.submit(on_a_simulation, trial_task(0)) if count else None
-        others = [pool.submit(on_a_simulation, trial_task(index)) for index in range(1, count)]
+        # Beside trial 0 only as many trials as there are other threads: the tests, which wait for trial 0 and
+        # take longest, are queued before the remaining trials so that no test runs alone at the end.
+        early = min(threads - 1, max(count - 1, 0))
+        others = [pool.submit(on_a_simulation, trial_task(index)) for index in range(1, 1 + early)]
         first = [nominal.result()] if nominal is not None else []
         tests = []
         if run.lifted_state is not None:
             tests = [pool.submit(on_a_simulation, test_task(*test)) for test in POST_GRASP_TESTS]
+        others += [pool.submit(on_a_simulation, trial_task(index)) for index in range(1 + early, count)]
         trials = first + [future.result() for future in others]
         angles = tuple(future.result() for future in tests) if tests else (None, None, None)
     return trials, angles

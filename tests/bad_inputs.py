@@ -65,6 +65,7 @@ class Case:
     pose: tuple[float, ...] | None = None  # [x y z qx qy qz qw], base_link, as a message carries it
     matrix: Callable[[], np.ndarray] | None = None  # a 4×4 T_base_object given to make_scene itself
     overrides: Mapping[str, Any] = field(default_factory=dict)
+    contacts: tuple[tuple[float, ...], ...] | None = None  # a grasp given by hand, the mesh's frame and unit
     stage: str = "scene"
     wire: bool = True
     max_seconds: float | None = None
@@ -544,6 +545,40 @@ def request_cases() -> list[Case]:
             inline=lambda: arrays(block()),
         ),
         Case("neither a file nor a mesh", "request", E.EMPTY_MESH, "the mesh is empty"),
+        Case(
+            "contacts: two points",
+            "request",
+            E.BAD_CONTACTS,
+            "exactly three contacts, got 2",
+            file=GOOD,
+            contacts=((0.0, 0.0, 0.04), (0.01, 0.0, 0.04)),
+        ),
+        Case(
+            "contacts: a NaN point",
+            "request",
+            E.BAD_CONTACTS,
+            "must be finite",
+            file=GOOD,
+            contacts=((0.0, 0.0, 0.04), (0.01, 0.0, 0.04), (float("nan"), 0.0, 0.04)),
+        ),
+        Case(
+            "contacts: a point 5 mm off the surface",
+            "request",
+            E.BAD_CONTACTS,
+            "contact 1 lies 5.0 mm from the object's surface",
+            file=GOOD,
+            contacts=((0.0, 0.0, 0.065), (0.01, 0.0, 0.06), (-0.01, 0.0, 0.06)),
+            stage="grasp",
+        ),
+        Case(
+            "contacts: all three on the top face",
+            "request",
+            E.NO_STABLE_CANDIDATE,
+            "the given contacts do not hold the object",
+            file=GOOD,
+            contacts=((-0.03, 0.0, 0.06), (0.03, 0.01, 0.06), (0.0, -0.02, 0.06)),
+            stage="grasp",
+        ),
     ]
 
 
@@ -569,11 +604,13 @@ def mesh_message(vertices: np.ndarray, faces: np.ndarray):
 
 def object_spec_for(case: Case, allowed: Path):
     """The ``ObjectSpec`` that carries ``case`` (only for ``case.wire``)."""
-    from geometry_msgs.msg import Pose
+    from geometry_msgs.msg import Point, Pose
 
     from pg_msgs.msg import ObjectSpec
 
     spec = ObjectSpec(mesh_path=mesh_path(case, allowed), units=case.units, up=case.up)
+    if case.contacts is not None:
+        spec.contacts = [Point(x=x, y=y, z=z) for x, y, z in case.contacts]
     if case.inline is not None:
         spec.mesh = mesh_message(*case.inline())
     if case.pose is not None:

@@ -13,6 +13,8 @@ import pytest
 import rosproc
 from shapes import slotted_block
 
+from pg_core.transforms import invert, pose_to_matrix, transform_points
+
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = ["--set", "grasp.n_points=300", "--set", "grasp.n_candidates=600"]
@@ -66,3 +68,21 @@ def test_bad_input(mesh, args, needle):
     assert out.returncode != 0
     assert needle in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_contacts_given_in_a_file_come_back_as_the_one_candidate(mesh, tmp_path):
+    """The best sampled GC's contacts, written in the mesh's frame, given back with --contacts: that GC alone."""
+    sampled = json.loads(pg("candidates", str(mesh), "--json", *QUICK).stdout)
+    best = np.array([k["position"] for k in sampled["candidates"][0]["contacts"]])
+    pose = pose_to_matrix(sampled["object"]["pose_in_base"])
+    in_mesh = transform_points(invert(pose), best)
+    given = tmp_path / "contacts.txt"
+    given.write_text("# x y z, metres as the mesh\n" + "\n".join(", ".join(f"{v:.12g}" for v in p) for p in in_mesh))
+    out = pg("candidates", str(mesh), "--json", "--contacts", str(given), *QUICK)
+    assert out.returncode == 0, out.stderr
+    doc = json.loads(out.stdout)
+    (only,) = doc["candidates"]
+    np.testing.assert_allclose([k["position"] for k in only["contacts"]], best, atol=1e-6)
+    given.write_text(json.dumps(in_mesh[:2].tolist()))
+    refused = pg("candidates", str(mesh), "--contacts", str(given))
+    assert refused.returncode == 2 and "BAD_CONTACTS" in refused.stderr and "Traceback" not in refused.stderr

@@ -17,6 +17,7 @@ import trimesh
 from decoded import channel_types, read_with_mcap_ros2, read_with_rosbags
 
 from pg_core.record import read_record
+from pg_core.transforms import pose_to_matrix, transform_points
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,16 +36,30 @@ def domain():
     rosproc.isolate_domain()
 
 
-def test_design_and_execute_the_pallet_given_in_millimetres(tmp_path):
+# A grasp of the pallet (two contacts under its deck, one under its top board), mm in the mesh's frame.
+PALLET_CONTACTS_MM = np.array([[-14.5316, -27.1462, 35.0], [26.7186, -30.2614, 35.0], [11.2077, -33.9229, 50.0]])
+
+
+def test_design_and_execute_the_pallet_given_in_millimetres_with_its_contacts(tmp_path):
     mesh_mm = tmp_path / "pallet_mm.stl"
     trimesh.load(ROOT / "bench/objects/pallet.stl").apply_scale(1000.0).export(mesh_mm)
+    contacts = tmp_path / "contacts.txt"
+    contacts.write_text("\n".join(" ".join(map(str, point)) for point in PALLET_CONTACTS_MM))
     out = tmp_path / "pallet"
-    run = pg("design", str(mesh_mm), "--units", "mm", "--quick", "--execute", "--out", str(out), *FASTER)
+    run = pg(
+        "design", str(mesh_mm), "--units", "mm", "--contacts", str(contacts), "--quick", "--execute", "--out",
+        str(out), *FASTER,
+    )  # fmt: skip
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-5000:]
     assert "Traceback" not in run.stderr
     rec = read_record(out)
     assert rec["success"] is True and rec["error"]["code"] == 0
     assert rec["object"]["units"] == "mm"
+    # The grasp is the one given, converted to metres and placed with the object.
+    assert rec["grasp"]["given"] is True and rec["counts"]["candidates"] == 1
+    assert "grasp: the contacts given (--contacts)" in run.stdout + run.stderr
+    placed = transform_points(pose_to_matrix(rec["object"]["pose_in_base"]), PALLET_CONTACTS_MM / 1000.0)
+    np.testing.assert_allclose([c["position"] for c in rec["grasp"]["contacts"]], placed, atol=1e-6)
     obj = trimesh.load(out / "object.stl")
     assert 0.11 < obj.extents.max() < 0.13  # converted: the record's object is in metres
     assert all(c["passed"] for c in rec["verification"].values()), rec["verification"]

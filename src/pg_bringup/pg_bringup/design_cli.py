@@ -285,6 +285,8 @@ def summary(result) -> None:
     for adjustment in doc.get("adjustments", []):
         changes = ", ".join(f"{c['parameter']} {c['from']:g} → {c['to']:.4g}" for c in adjustment["changes"])
         lines.append(f"adjusted ({adjustment['stage']}): {changes} m; {adjustment['reason']}")
+    if doc.get("grasp", {}).get("given"):
+        lines.append("grasp: the contacts given (--contacts), not sampled")
     if "gripper" in doc:
         g = doc["gripper"]
         lines.append(f"gripper: {g['mass_g']:.1f} g, {g['volume_cm3']:.1f} cm3, voxel {g['voxel_mm']:.1f} mm")

@@ -119,6 +119,7 @@ def build_record(run: RunOutcome) -> tuple[dict[str, Any], dict[str, bytes | Pat
             "partial_min_wrench": c["partial_min_wrench"],
             "finger_length": c["finger_length"],
             "rank": c["rank"],
+            "given": run.scene is not None and run.scene.contacts_object is not None,
         }
     if run.keyframes is not None:
         record["keyframes"] = np.asarray(run.keyframes)

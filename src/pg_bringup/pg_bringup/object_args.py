@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
 
+from pg_core.errors import ErrorCode, PgError
 from pg_core.params import ParamError, Params, load_params
 from pg_core.transforms import xyzrpy_to_matrix
 from pg_msgs.msg import ObjectSpec
@@ -33,6 +35,13 @@ def add_object_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--up", default="z", choices=["z", "y"], help="axis that points up in the file")
     parser.add_argument("--rest-pose", action="store_true", help="put the object in its most stable resting pose")
     parser.add_argument("--down", action="store_true", help="grasp from above (tool axis pointing down)")
+    parser.add_argument(
+        "--contacts",
+        type=Path,
+        metavar="FILE",
+        help="grasp at these three points instead of sampled ones: a text file of three lines 'x y z' (or a JSON "
+        "list of three [x, y, z]), in the mesh's own frame and unit; normals are taken from the mesh",
+    )
     parser.add_argument("--params", type=Path, help="ROS params YAML (default: the workspace's config/params.yaml)")
     parser.add_argument(
         "--set",
@@ -80,4 +89,29 @@ def spec_from_args(args: argparse.Namespace) -> ObjectSpec:
         up=args.up,
         rest=args.rest_pose,
         down=args.down,
+        contacts=None if args.contacts is None else read_contacts(args.contacts),
     )
+
+
+def read_contacts(path: Path) -> np.ndarray:
+    """The (3, 3) points of a ``--contacts`` file: three lines of x y z (spaces or commas; ``#`` starts a
+    comment) or a JSON list of three [x, y, z]. PgError(BAD_CONTACTS) naming the file when it holds anything
+    else; FILE_NOT_FOUND when it cannot be read."""
+    try:
+        text = Path(path).read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise PgError(ErrorCode.FILE_NOT_FOUND, f"--contacts {path}: cannot be read ({exc})") from exc
+    try:
+        if text.lstrip().startswith("["):
+            rows = json.loads(text)
+        else:
+            lines = (line.split("#", 1)[0].replace(",", " ").split() for line in text.splitlines())
+            rows = [[float(value) for value in line] for line in lines if line]
+        points = np.array(rows, dtype=float)
+    except (ValueError, TypeError) as exc:
+        raise PgError(ErrorCode.BAD_CONTACTS, f"--contacts {path}: not three points x y z ({exc})") from exc
+    if points.shape != (3, 3) or not np.isfinite(points).all():
+        raise PgError(
+            ErrorCode.BAD_CONTACTS, f"--contacts {path}: expected three finite points x y z, got {points.tolist()}"
+        )
+    return points

@@ -277,6 +277,8 @@ class Orchestrator(Node):
             return ask()
         except PgError as exc:
             scene = run.scene
+            if scene.contacts_object is not None:  # the user chose the contacts: no other floor changes them
+                raise
             holds = floors_to_retry(exc.code, scene.mesh, scene.floor_z, scene.gravity_dir, run.params)
             if holds is None:
                 raise
@@ -303,7 +305,9 @@ class Orchestrator(Node):
 
     def stage_candidates(self, goal, ctx: GoalContext, run: RunOutcome) -> list:
         t = time.monotonic()
-        ctx.feedback(stage="candidates", progress=0.0, detail="sampling and ranking grasp configurations")
+        given = run.scene is not None and run.scene.contacts_object is not None
+        detail = "checking the given contacts" if given else "sampling and ranking grasp configurations"
+        ctx.feedback(stage="candidates", progress=0.0, detail=detail)
         self._need(self.grasp, "the pg_grasp service", wait=RESTART_WAIT)
         req = GenerateGraspCandidates.Request(object=goal.object, parameters=goal.parameters)
         watch = NodeWatch(self, "pg_grasp")

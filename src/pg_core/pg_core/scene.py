@@ -37,6 +37,7 @@ class Scene:
     units: str = "m"  # the unit the mesh file was given in
     source: str = ""  # file name or "inline"
     repairs: tuple[str, ...] = ()  # what loading changed beyond merging and cleaning (e.g. debris dropped)
+    contacts_object: np.ndarray | None = None  # (3, 3) object frame, m: a grasp given by hand (None: sampled)
 
     @property
     def mesh(self) -> trimesh.Trimesh:
@@ -100,9 +101,11 @@ def make_scene(
     units: str = "m",
     source: str = "",
     repairs: tuple[str, ...] = (),
+    contacts: np.ndarray | None = None,
 ) -> Scene:
     """Place the object (``pose`` = T_base_object, or the default placement) and check the scene: on the floor,
-    clear of the arm at the grasp pose and within a gripper's reach of the flange."""
+    clear of the arm at the grasp pose and within a gripper's reach of the flange. ``contacts``: a grasp given by
+    hand, (3, 3) in the object frame (m), checked by the candidate stage."""
     robot = robot or default_robot()
     if pose is not None:
         pose = checked_pose(pose)
@@ -137,7 +140,8 @@ def make_scene(
     mesh_base = mesh_object.copy().apply_transform(pose)
     check_clear_of_arm(mesh_base, robot, q)
     check_within_reach(mesh_base, t_flange[:3, 3])
-    return Scene(mesh_object, pose, q, t_flange, params.floor_z, units, source, tuple(repairs))
+    given = None if contacts is None else np.asarray(contacts, dtype=float).copy()
+    return Scene(mesh_object, pose, q, t_flange, params.floor_z, units, source, tuple(repairs), given)
 
 
 def checked_pose(pose: np.ndarray) -> np.ndarray:

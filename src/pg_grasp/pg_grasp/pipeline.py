@@ -10,6 +10,8 @@ far from the object and the floor as pg_traj keeps its fingers, see :class:`pg_g
 surface clear of the floor, and those whose tip is not joined to the FFO), ``stability`` (random
 triples of the points kept, partial force closure), ``reachability`` (contact-breaking motion),
 ``ranking`` (partial minimum wrench, finger length, Pareto fronts, contact forces of the returned GCs).
+A grasp given by hand (``scene.contacts_object``) replaces the sampling and the draws by that one GC, held to
+the same filters and checks (:mod:`pg_grasp.given`).
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ from pg_core.errors import ErrorCode, PgError
 from pg_core.freespace import SourceField
 from pg_core.params import GraspParams, ParamError, params_from_dict
 from pg_core.scene import Scene
+from pg_core.transforms import transform_points
+from pg_grasp.given import check_reachable_contacts, surface_contacts
 from pg_grasp.ranking import finger_lengths, rank_candidates
 from pg_grasp.reachability import reachability
 from pg_grasp.sampling import (
@@ -239,6 +243,11 @@ def generate_candidates(
     space = finger.free_space(mesh, scene.floor_z, voxel, max(PATH_MARGIN, PATH_MARGIN_VOXELS * voxel), ffo[None])
     field_ffo = space.from_source(ffo)
     steps.done()
+    if scene.contacts_object is not None:
+        candidate_set = _given_candidate(scene, mesh, p, finger, steps, field_ffo, rng_reach)
+        candidate_set.info["path_voxel"] = space.voxel
+        candidate_set.timing_s["total"] = time.perf_counter() - t_total
+        return candidate_set
 
     steps.start("sampling")
     samples, masks = _contact_points(mesh, scene, p, finger, field_ffo, rng_points)
@@ -349,6 +358,82 @@ def generate_candidates(
         "finger": dataclasses.asdict(finger),
     }
     return CandidateSet(candidates, counts, steps.timing, info)
+
+
+def _given_candidate(
+    scene: Scene,
+    mesh: trimesh.Trimesh,
+    p: GraspParams,
+    finger: FingerModel,
+    steps: _Steps,
+    field_ffo: SourceField,
+    rng_reach: np.random.Generator,
+) -> CandidateSet:
+    """The one GC of a grasp given by hand (``scene.contacts_object``, see :mod:`pg_grasp.given`): its contacts
+    on the surface, through the sampler's contact filters, stable and reachable, with its wrench, finger length
+    and contact forces as a sampled GC gets them."""
+    g = scene.gravity_dir
+    com = np.asarray(mesh.center_mass, dtype=float)
+    steps.start("sampling")
+    given = surface_contacts(mesh, transform_points(scene.T_base_object, scene.contacts_object))
+    floor_clearance = p.contact_floor_clearance
+    masks = contact_filter(given, mesh, scene.floor_z, floor_clearance, finger, field_ffo, scene.T_base_flange)
+    check_reachable_contacts(given, masks, scene.floor_z, floor_clearance, finger)
+    steps.done()
+
+    steps.start("stability")
+    torque_scale = p.torque_scale if p.torque_scale > 0 else bounding_radius(mesh.vertices, com)
+    target = gravity_target(g)
+    contacts, normals = given.points[None], given.normals[None]
+    wrenches = contact_wrenches(contacts, normals, com, p.mu, g, p.cone_sides, torque_scale)
+    if not stable_mask(wrenches, target)[0][0]:
+        raise PgError(
+            ErrorCode.NO_STABLE_CANDIDATE,
+            f"the given contacts do not hold the object under gravity at grasp.mu = {p.mu}: no contact forces "
+            "within their friction cones balance its weight (one contact must lie on a surface facing down, "
+            "and the others keep it from turning)",
+        )
+    steps.done()
+
+    steps.start("reachability")
+    reach = reachability(
+        contacts,
+        normals,
+        math.radians(p.theta_max_deg),
+        starts=p.reach_starts,
+        iterations=p.reach_iters,
+        tol=p.reach_tol,
+        rng=rng_reach,
+    )
+    if not reach.reachable[0]:
+        raise PgError(
+            ErrorCode.NO_REACHABLE_CANDIDATE,
+            f"no motion of the gripper leaves all three given contacts at once within grasp.theta_max_deg = "
+            f"{p.theta_max_deg:g}°: a gripper holding the object there could not be slid in",
+        )
+    steps.done()
+
+    steps.start("ranking")
+    wrench = float(partial_min_wrench(wrenches, target)[0])
+    length = float(finger_lengths(field_ffo, masks.tips, np.array([[0, 1, 2]]))[0])
+    _, coefficients = least_norm_coefficients(wrenches, target)
+    forces = contact_forces(coefficients, normals, p.mu, g, p.cone_sides)
+    steps.done()
+    candidate = GraspCandidate(
+        contacts=given.points.copy(),
+        normals=given.normals.copy(),
+        stable=True,
+        partial_min_wrench=wrench,
+        finger_length=length,
+        rank=0,
+        front=0,
+        contact_forces=forces[0],
+    )
+    names = ("points", "points_above_floor", "points_off_bolts", "points_with_tip", "points_connected")
+    counts = dict.fromkeys(names, 3) | {"points_supporting": int(supporting(given.normals, g).sum())}
+    counts |= {"sampled": 1, "stable": 1, "reachable": 1, "robust": int(wrench > FRAGILE_WRENCH), "returned": 1}
+    info = {"torque_scale": torque_scale, "center_mass": com.tolist(), "finger": dataclasses.asdict(finger)}
+    return CandidateSet([candidate], counts | {"given": 1}, steps.timing, info | {"given": True})
 
 
 def _counts_text(counts: dict[str, int]) -> str:

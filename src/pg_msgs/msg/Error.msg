@@ -16,6 +16,7 @@ uint16 BAD_PARAMETER = 12
 uint16 UNREACHABLE_POSE = 13
 uint16 OUTPUT_DIR_NOT_A_RECORD = 14  # the output folder holds what no design record of ours wrote
 uint16 PATH_NOT_ALLOWED = 15  # a mesh file or output folder outside the node's allowed roots
+uint16 BAD_CONTACTS = 16  # the given contacts are not three distinct points on the object's surface
 uint16 NO_STABLE_CANDIDATE = 20
 uint16 NO_REACHABLE_CANDIDATE = 21
 uint16 NO_TRAJECTORY = 30

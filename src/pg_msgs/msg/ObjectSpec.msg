@@ -14,3 +14,7 @@ geometry_msgs/Pose pose_in_base
 bool rest_pose
 # Grasp with the tool axis pointing down instead of forward.
 bool grasp_down
+# A grasp given by hand: exactly three points on the object's surface, in the mesh's own frame and unit (as
+# its vertices, before `up` and the placement); the normals are taken from the mesh. Empty: the contacts
+# are sampled.
+geometry_msgs/Point[] contacts

@@ -92,9 +92,13 @@ def object_spec(
     up: str = "",
     rest: bool = False,
     down: bool = False,
+    contacts: np.ndarray | None = None,
 ) -> ObjectSpec:
-    """Build an ``ObjectSpec`` (for clients)."""
+    """Build an ``ObjectSpec`` (for clients); ``contacts``: a grasp given by hand, (3, 3) in the mesh's own frame
+    and unit."""
     spec = ObjectSpec(mesh_path=mesh_path, units=units, up=up, rest_pose=rest, grasp_down=down)
+    if contacts is not None:
+        spec.contacts = [point(c) for c in np.asarray(contacts, dtype=float).reshape(-1, 3)]
     if mesh is not None:
         spec.mesh = mesh_msg(mesh)
     if pose is not None:
@@ -125,15 +129,37 @@ def scene_from_spec(spec: ObjectSpec, params: Params, mesh_roots: Sequence[str] 
         v, f = mesh_arrays(spec.mesh)
         mesh, report = validate(v, f, units=units, min_extent=sp.min_extent, max_extent=sp.max_extent)
         source = "inline"
-    rot = up_axis_rotation(spec.up or "z")
-    if not np.allclose(rot, np.eye(4)):
-        mesh.apply_transform(rot)
+    applied = up_axis_rotation(spec.up or "z")  # file frame (in metres) -> object frame
+    if not np.allclose(applied, np.eye(4)):
+        mesh.apply_transform(applied)
     pose = pose_from_msg(spec.pose_in_base) if spec.has_pose else None
     if pose is None and spec.rest_pose:
-        mesh.apply_transform(rest_pose(mesh))
+        resting = rest_pose(mesh)
+        mesh.apply_transform(resting)
+        applied = resting @ applied
+    contacts = None
+    if spec.contacts:
+        contacts = transform_points(applied, given_contacts(spec.contacts) * report.scale)
     return make_scene(
-        mesh, sp, pose=pose, down=spec.grasp_down, units=report.units, source=source, repairs=tuple(report.notes)
+        mesh,
+        sp,
+        pose=pose,
+        down=spec.grasp_down,
+        units=report.units,
+        source=source,
+        repairs=tuple(report.notes),
+        contacts=contacts,
     )
+
+
+def given_contacts(points: Sequence[Point]) -> np.ndarray:
+    """The (3, 3) array of a hand-given grasp's points; PgError(BAD_CONTACTS) unless three finite points."""
+    if len(points) != 3:
+        raise PgError(ErrorCode.BAD_CONTACTS, f"a grasp is given by exactly three contacts, got {len(points)}")
+    contacts = np.array([xyz(p) for p in points])
+    if not np.isfinite(contacts).all():
+        raise PgError(ErrorCode.BAD_CONTACTS, f"the given contacts must be finite, got {contacts.tolist()}")
+    return contacts
 
 
 # ---------------------------------------------------------------- parameters

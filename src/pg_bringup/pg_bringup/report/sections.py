@@ -97,6 +97,7 @@ def summary_section(view: RecordView) -> str:
         ("verification passed", f"{passed} / {len(checks)}" if checks else "—"),
         ("gripper mass", f"{fmt(gripper.get('mass_g'))} g" if "mass_g" in gripper else "—"),
         ("gripper volume", f"{fmt(gripper.get('volume_cm3'))} cm³" if "volume_cm3" in gripper else "—"),
+        ("grasp", grasp_origin(grasp)),
         ("finger length", f"{fmt(grasp['finger_length'] * MM)} mm" if grasp.get("finger_length") else "—"),
         ("keyframes", str(len(view.keyframes)) if view.keyframes is not None else "—"),
         ("pick duration", f"{view.trajectory[0][-1]:.2f} s" if view.trajectory is not None else "—"),
@@ -106,6 +107,13 @@ def summary_section(view: RecordView) -> str:
         f'<div class="card"><div class="k">{escape(k)}</div><div class="v">{escape(v)}</div></div>' for k, v in cards
     )
     return section("Summary", f'<div class="cards">{cells}</div>{adjustments_text(record)}', "summary")
+
+
+def grasp_origin(grasp: dict) -> str:
+    """Where the record's grasp came from: given by hand, or the sampled candidate of its rank."""
+    if grasp.get("given"):
+        return "given (--contacts)"
+    return f"sampled, rank {grasp['rank']}" if "rank" in grasp else "—"
 
 
 def adjustments_text(record: dict) -> str:

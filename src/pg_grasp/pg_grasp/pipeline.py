@@ -309,16 +309,7 @@ def generate_candidates(
     wrenches = contact_wrenches(contacts, normals, com, p.mu, g, p.cone_sides, torque_scale)
 
     steps.start("reachability")
-    reach = reachability(
-        contacts,
-        normals,
-        math.radians(p.theta_max_deg),
-        starts=p.reach_starts,
-        iterations=p.reach_iters,
-        tol=p.reach_tol,
-        rng=rng_reach,
-    )
-    idx = np.flatnonzero(reach.reachable)
+    idx = np.flatnonzero(_reachable(contacts, normals, p, rng_reach))
     counts["reachable"] = len(idx)
     steps.done()
     if len(idx) == 0:
@@ -360,6 +351,21 @@ def generate_candidates(
     return CandidateSet(candidates, counts, steps.timing, info)
 
 
+def _reachable(contacts: np.ndarray, normals: np.ndarray, p: GraspParams, rng: np.random.Generator) -> np.ndarray:
+    """(M,) bool: which GCs (contacts and outward normals (M, 3, 3), base frame) have a contact-breaking motion
+    within ``p.theta_max_deg`` (:func:`pg_grasp.reachability.reachability` at the stage's settings)."""
+    found = reachability(
+        contacts,
+        normals,
+        math.radians(p.theta_max_deg),
+        starts=p.reach_starts,
+        iterations=p.reach_iters,
+        tol=p.reach_tol,
+        rng=rng,
+    )
+    return found.reachable
+
+
 def _given_candidate(
     scene: Scene,
     mesh: trimesh.Trimesh,
@@ -396,16 +402,7 @@ def _given_candidate(
     steps.done()
 
     steps.start("reachability")
-    reach = reachability(
-        contacts,
-        normals,
-        math.radians(p.theta_max_deg),
-        starts=p.reach_starts,
-        iterations=p.reach_iters,
-        tol=p.reach_tol,
-        rng=rng_reach,
-    )
-    if not reach.reachable[0]:
+    if not _reachable(contacts, normals, p, rng_reach)[0]:
         raise PgError(
             ErrorCode.NO_REACHABLE_CANDIDATE,
             f"no motion of the gripper leaves all three given contacts at once within grasp.theta_max_deg = "

@@ -1,9 +1,9 @@
 """Benchmark of the topology stage (pg_topopt.pipeline.design_gripper) at the default 2 mm voxels.
 
-Per object: design grid, DOFs, CG iterations and OC iterations of each SIMP resolution, mean seconds per
-solve (multigrid-CG, setup included), seconds of the whole stage (and its CPU seconds), and peak resident
-memory of the process (each object runs in its own subprocess, so the peaks are separate; "base" is the
-peak before the design starts, i.e. the imports).
+Per object: design grid, the voxels of it the optimiser may fill (the rest is kept void), DOFs, CG iterations
+and OC iterations of each SIMP resolution, mean seconds per solve (multigrid-CG, setup included), seconds of
+the whole stage (and its CPU seconds), and peak resident memory of the process (each object runs in its own
+subprocess, so the peaks are separate; "base" is the peak before the design starts, i.e. the imports).
 
 Objects: the bundled evaluation set (``bench/objects/manifest.json``, placement and object mass from
 there; forward grasps only) or, with ``--primitives``, boxes, a cylinder and a capsule. The grasp and
@@ -98,6 +98,7 @@ def run_one(name: str) -> dict:
     return {
         "name": name,
         "grid": list(res.grid_shape),
+        "active": res.active_voxels,
         "stages": stages,
         "iterations": res.iterations,
         "simp_s": res.timings.get("simp", 0.0),
@@ -135,6 +136,7 @@ def main() -> None:
     head = (
         "object",
         "grid",
+        "active voxels",
         "DOFs coarse/fine",
         "its c+f",
         "s/solve c/f",
@@ -153,6 +155,7 @@ def main() -> None:
         cells = (
             r["name"],
             "×".join(map(str, r["grid"])),
+            str(r["active"]),
             f"{c['dofs'] if c else '-'}/{f['dofs']}",
             f"{c['iterations'] if c else 0}+{f['iterations']}",
             f"{c['s_per_solve']:.2f}/{f['s_per_solve']:.2f}" if c else f"-/{f['s_per_solve']:.2f}",

@@ -94,3 +94,15 @@ def test_set_reaches_every_goal_and_its_children_and_is_stated(tmp_path):
     assert json.loads((tmp_path / "bench.json").read_text())["settings"][1] == "--set sim.trials=0"
     refused = pg_bench("--set", "sim.trials=-1", "--only", "pallet")
     assert refused.returncode == 2 and "sim.trials" in refused.stderr
+
+
+def test_the_topology_columns_show_what_its_cost_grows_with(tmp_path):
+    record = tmp_path / "design.json"
+    topology = {"grid": [122, 71, 97], "active_voxels": 301234, "iterations": 50, "solves": 50, "solve_s": 170.0}
+    record.write_text(json.dumps({"success": True, "timing": {"topology_s": 449.0}, "topology": topology}))
+    found = bench_cli.figures(record)
+    assert (found["grid"], found["active_voxels"], found["solves"]) == ("122×71×97", 301234, 50)
+    text = bench_cli.write_tables([{"object": "bowl", **found}], tmp_path)
+    assert "| 449 | 122×71×97 | 301234 | 50 |" in text
+    record.write_text(json.dumps({"success": False, "error": {"name": "NO_TRAJECTORY", "message": "none"}}))
+    assert bench_cli.figures(record)["grid"] is None

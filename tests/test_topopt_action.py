@@ -85,6 +85,10 @@ def test_design_with_feedback_every_iteration(topopt, tmp_path):
     d = result.design
     assert len(d.mesh.triangles) > 100 and d.mass > 0 and d.voxel_size == pytest.approx(0.004)
     assert Path(d.stl_path).is_file() and Path(d.threemf_path).is_file() and Path(d.pads_stl_path).is_file()
+    # What the stage cost, on what grid: every voxel it may fill lies in the grid, one solve per iteration.
+    grid = [int(n) for n in result.grid_shape]
+    assert min(grid) > 2 and 0 < result.active_voxels < np.prod(grid)
+    assert result.solves == result.iterations and result.dofs > 0 and 0 < result.solve_seconds < result.seconds
 
 
 def test_cancel_within_a_second_returns_the_best_so_far(topopt):

@@ -8,8 +8,9 @@ its parts run and over its held-out ones.
 Each experiment runs through its own freshly started node graph (so the peak memory of its processes is
 its own), like ``./pg design`` would, and the figures come from the design record it writes. The table
 (Markdown, CSV and JSON in ``--out``) lists per object: faces, candidates sampled / stable / reachable,
-candidates tried, seconds per stage and in total, peak memory, success, the verification figures and the
-gripper mass; then the medians and the success rate beside the paper's published figures.
+candidates tried, seconds per stage and in total, the topology's design grid, the voxels it may fill and its
+linear solves (what its cost grows with), peak memory, success, the verification figures and the gripper mass;
+then the medians and the success rate beside the paper's published figures.
 
 ``--jobs N`` runs N experiments at once, each in a child ``./pg bench --only NAME`` process on its own
 ``ROS_DOMAIN_ID`` (its graph's action names would otherwise collide with the others'); by default as many
@@ -61,9 +62,9 @@ PAPER_TABLE2 = {
 }  # fmt: skip
 COLUMNS = [
     "object", "faces", "sampled", "stable", "reachable", "tried", "candidates_s", "trajectory_s", "topology_s",
-    "verification_s", "physics_s", "total_s", "peak_mb", "success", "max_penetration_mm", "contact_distance_mm",
-    "floor_clearance_mm", "arm_clearance_mm", "mass_g", "pickups", "cw_deg", "ccw_deg", "tilt_deg",
-    "paper_pickups_cw_ccw_tilt", "error",
+    "grid", "active_voxels", "solves", "verification_s", "physics_s", "total_s", "peak_mb", "success",
+    "max_penetration_mm", "contact_distance_mm", "floor_clearance_mm", "arm_clearance_mm", "mass_g", "pickups",
+    "cw_deg", "ccw_deg", "tilt_deg", "paper_pickups_cw_ccw_tilt", "error",
 ]  # fmt: skip
 
 
@@ -181,6 +182,7 @@ def figures(record_path: Path) -> dict:
     rec = json.loads(record_path.read_text())
     c, t, v = rec.get("counts", {}), rec.get("timing", {}), rec.get("verification", {})
     physics = rec.get("physics") or {}
+    topology = rec.get("topology") or {}
 
     def mm(name):
         value = v.get(name, {}).get("value")
@@ -191,6 +193,8 @@ def figures(record_path: Path) -> dict:
         "tried": c.get("candidates_tried"), "candidates_s": t.get("candidates_s"),
         "trajectory_s": t.get("trajectory_s"),
         "topology_s": t.get("topology_s"), "verification_s": t.get("verification_s"),
+        "grid": "×".join(map(str, topology["grid"])) if topology else None,
+        "active_voxels": topology.get("active_voxels"), "solves": topology.get("solves"),
         "physics_s": t.get("physics_s"), "total_s": t.get("total_s"),
         "success": rec["success"], "max_penetration_mm": mm("max_penetration"),
         "contact_distance_mm": mm("contact_distance"), "floor_clearance_mm": mm("floor_clearance"),

@@ -46,6 +46,7 @@ class RunOutcome:
     keyframes: np.ndarray | None = None
     skeleton: np.ndarray | None = None
     gripper: dict[str, Any] | None = None  # mass_kg, volume_m3, voxel_m, bbox_min/max (m), paths
+    topology: dict[str, Any] | None = None  # the last topology run's grid and cost (see the schema)
     verification: dict[str, dict] = field(default_factory=dict)
     physics: dict[str, Any] | None = None  # pg_sim.physics.protocol.PhysicsResult.to_record()
     timing: dict[str, float] = field(default_factory=dict)
@@ -125,6 +126,8 @@ def build_record(run: RunOutcome) -> tuple[dict[str, Any], dict[str, bytes | Pat
         record["keyframes"] = np.asarray(run.keyframes)
     if run.skeleton is not None:
         record["skeleton"] = np.asarray(run.skeleton)
+    if run.topology is not None:
+        record["topology"] = run.topology
     if run.gripper is not None:
         g = run.gripper
         record["gripper"] = {

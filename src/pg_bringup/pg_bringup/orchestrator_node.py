@@ -432,6 +432,16 @@ class Orchestrator(Node):
             raise PgError(ErrorCode.INTERNAL, "pg_topopt is busy with another goal")
         res = self._wait(handle.get_result_async(), ctx, on_cancel=handle.cancel_goal_async, watch=watch).result
         run.timing["topology_s"] = run.timing.get("topology_s", 0.0) + time.monotonic() - t
+        run.topology = {
+            "grid": [int(n) for n in res.grid_shape],
+            "voxel_m": run.params.topopt.voxel,
+            "active_voxels": int(res.active_voxels),
+            "dofs": int(res.dofs),
+            "iterations": int(res.iterations),
+            "solves": int(res.solves),
+            "solve_s": float(res.solve_seconds),
+            "seconds": float(res.seconds),
+        }
         if not res.success:
             raise PgError(res.error.code or ErrorCode.TOPOLOGY_FAILED, res.error.message)
         d = res.design

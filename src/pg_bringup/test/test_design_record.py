@@ -75,6 +75,8 @@ def designed_run(work: Path, open_body: bool = False) -> tuple[RunOutcome, trime
         finger_length=0.1,
     )
     lo, hi = body.bounds
+    run.topology = {"grid": [30, 40, 50], "voxel_m": 0.002, "active_voxels": 41000, "dofs": 190000, "iterations": 50,
+                    "solves": 50, "solve_s": 60.5, "seconds": 75.0}  # fmt: skip
     run.gripper = dict(
         mass_kg=body.volume * params.topopt.density,
         volume_m3=body.volume,
@@ -115,6 +117,11 @@ def written(tmp_path_factory) -> tuple[Path, dict, RunOutcome, trimesh.Trimesh]:
     record, files = build_record(run)
     folder = write_record(work.parent / "record", record, files).parent
     return folder, json.loads((folder / "design.json").read_text()), run, body
+
+
+def test_the_record_keeps_the_topology_runs_grid_and_cost(written):
+    _, record, run, _ = written
+    assert record["topology"] == run.topology
 
 
 def test_the_record_lists_and_holds_the_description(written):

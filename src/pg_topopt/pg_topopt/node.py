@@ -70,7 +70,15 @@ class TopoptNode(Node):
         res = design_gripper(
             scene, contacts, normals, forces, keyframes, skeleton, params, out_dir, progress, ctx.should_stop
         )
-        result = OptimizeTopology.Result(iterations=int(res.iterations), seconds=float(res.timings.get("total", 0.0)))
+        result = OptimizeTopology.Result(
+            iterations=int(res.iterations),
+            seconds=float(res.timings.get("total", 0.0)),
+            grid_shape=[int(n) for n in res.grid_shape],
+            active_voxels=res.active_voxels,
+            dofs=int(res.dofs),
+            solves=len(res.solve_seconds),
+            solve_seconds=float(sum(res.solve_seconds)),
+        )
         design = GripperDesign(voxel_size=float(res.voxel), mass=float(res.mass_kg), volume=float(res.volume_m3))
         if res.mesh is not None:
             design.mesh = mesh_msg(res.mesh)

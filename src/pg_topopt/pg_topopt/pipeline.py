@@ -42,6 +42,7 @@ class GripperResult:
     voxel: float = 0.0
     bbox: np.ndarray | None = None  # (2, 3) m
     grid_shape: tuple[int, int, int] = (0, 0, 0)
+    active_voxels: int = 0  # of the grid, those the optimiser may fill
     dofs: int = 0
     iterations: int = 0
     seconds_per_solve: float = 0.0
@@ -243,6 +244,7 @@ def _design(scene, contacts, normals, contact_forces, keyframes, skeleton, param
         pads=None,
         voxel=topopt.voxel,
         grid_shape=grid.shape,
+        active_voxels=int(domain.active.sum()),
         dofs=res.stages[-1][1] if res.stages else 0,
         iterations=res.iterations,
         seconds_per_solve=float(np.mean(res.solve_seconds)) if res.solve_seconds else 0.0,

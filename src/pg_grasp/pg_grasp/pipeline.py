@@ -200,6 +200,11 @@ def bounding_radius(vertices: np.ndarray, centre: np.ndarray) -> float:
     return float(np.linalg.norm(vertices - centre, axis=1).max())
 
 
+def _torque_scale(p: GraspParams, mesh: trimesh.Trimesh, com: np.ndarray) -> float:
+    """``p.torque_scale`` (m), or the object's bounding radius about its centre of mass when that is 0."""
+    return p.torque_scale if p.torque_scale > 0 else bounding_radius(mesh.vertices, com)
+
+
 def generate_candidates(
     scene: Scene,
     params: GraspParams,
@@ -244,7 +249,7 @@ def generate_candidates(
     field_ffo = space.from_source(ffo)
     steps.done()
     if scene.contacts_object is not None:
-        candidate_set = _given_candidate(scene, mesh, p, finger, steps, field_ffo, rng_reach)
+        candidate_set = _given_candidate(scene, mesh, com, p, finger, steps, field_ffo, rng_reach)
         candidate_set.info["path_voxel"] = space.voxel
         candidate_set.timing_s["total"] = time.perf_counter() - t_total
         return candidate_set
@@ -275,7 +280,7 @@ def generate_candidates(
     steps.done()
 
     steps.start("stability")
-    torque_scale = p.torque_scale if p.torque_scale > 0 else bounding_radius(mesh.vertices, com)
+    torque_scale = _torque_scale(p, mesh, com)
     target = gravity_target(g)
     # A triple without a supporting contact is never stable: none is drawn.
     support = supporting(points.normals, g)
@@ -369,6 +374,7 @@ def _reachable(contacts: np.ndarray, normals: np.ndarray, p: GraspParams, rng: n
 def _given_candidate(
     scene: Scene,
     mesh: trimesh.Trimesh,
+    com: np.ndarray,
     p: GraspParams,
     finger: FingerModel,
     steps: _Steps,
@@ -379,7 +385,6 @@ def _given_candidate(
     on the surface, through the sampler's contact filters, stable and reachable, with its wrench, finger length
     and contact forces as a sampled GC gets them."""
     g = scene.gravity_dir
-    com = np.asarray(mesh.center_mass, dtype=float)
     steps.start("sampling")
     given = surface_contacts(mesh, transform_points(scene.T_base_object, scene.contacts_object))
     floor_clearance = p.contact_floor_clearance
@@ -388,7 +393,7 @@ def _given_candidate(
     steps.done()
 
     steps.start("stability")
-    torque_scale = p.torque_scale if p.torque_scale > 0 else bounding_radius(mesh.vertices, com)
+    torque_scale = _torque_scale(p, mesh, com)
     target = gravity_target(g)
     contacts, normals = given.points[None], given.normals[None]
     wrenches = contact_wrenches(contacts, normals, com, p.mu, g, p.cone_sides, torque_scale)

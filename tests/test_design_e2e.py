@@ -23,6 +23,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 ROOT = Path(__file__).resolve().parents[1]
 # Even smaller than --quick, to keep the suite's time: coarse voxels and few SIMP iterations.
 FASTER = ["--set", "topopt.voxel=0.004", "--set", "topopt.iterations=12", "--set", "traj.max_time=90.0"]
+NO_PHYSICS = ["--set", "sim.trials=0"]  # for the runs whose point is elsewhere: the pallet's run has the physics
 
 
 def pg(*args: str, timeout: float = 900) -> subprocess.CompletedProcess:
@@ -63,6 +64,8 @@ def test_design_and_execute_the_pallet_given_in_millimetres_with_its_contacts(tm
     obj = trimesh.load(out / "object.stl")
     assert 0.11 < obj.extents.max() < 0.13  # converted: the record's object is in metres
     assert all(c["passed"] for c in rec["verification"].values()), rec["verification"]
+    # The physics stage ran over the graph: --quick's one trial, the object placed as designed, came up.
+    assert rec["physics"]["pickups"] == 1 and rec["physics"]["trials"][0]["success"] is True, rec["physics"]
     for name in (
         "object.stl",
         "gripper.stl",
@@ -135,7 +138,7 @@ def test_a_part_held_only_near_the_floor_is_designed_at_lower_floors_and_says_so
     says how high a hold must be."""
     low_table(tmp_path / "table9.stl", 0.009)
     out = tmp_path / "table9"
-    run = pg("design", str(tmp_path / "table9.stl"), "--quick", "--out", str(out), *FASTER, timeout=900)
+    run = pg("design", str(tmp_path / "table9.stl"), "--quick", "--out", str(out), *FASTER, *NO_PHYSICS, timeout=900)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     assert "adjusted (candidates): grasp.contact_floor_clearance 0.01 → 0.001" in run.stdout
     rec = read_record(out)

@@ -19,7 +19,17 @@ from pg_core.record import read_record, write_record
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 ROOT = Path(__file__).resolve().parents[1]
 MESH = ROOT / "bench/objects/pallet.stl"
-FASTER = ["--set", "topopt.voxel=0.004", "--set", "topopt.iterations=12", "--set", "traj.max_time=90.0"]
+# No physics stage (sim.trials=0): it is not what these test, and tests/test_design_e2e.py runs it.
+FASTER = [
+    "--set",
+    "topopt.voxel=0.004",
+    "--set",
+    "topopt.iterations=12",
+    "--set",
+    "traj.max_time=90.0",
+    "--set",
+    "sim.trials=0",
+]
 
 
 @pytest.fixture(autouse=True)

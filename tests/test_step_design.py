@@ -29,7 +29,8 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 ROOT = Path(__file__).resolve().parents[1]
 # As tests/test_design_e2e.py (coarse voxels, few SIMP iterations), with the trajectory search bounded by its
 # evaluations alone and run by one worker, so that the two designs see the same sequence of searches.
-FASTER = ["--set", "topopt.voxel=0.004", "--set", "topopt.iterations=12"]
+# No physics stage (sim.trials=0): it is not what these test, and tests/test_design_e2e.py runs it.
+FASTER = ["--set", "topopt.voxel=0.004", "--set", "topopt.iterations=12", "--set", "sim.trials=0"]
 REPEATABLE = ["--set", "traj.max_time=0", "--workers", "1"]  # 0: no wall-clock budget
 CONTACT_TOLERANCE = 1e-5  # m
 MASS_TOLERANCE = 1e-3  # relative

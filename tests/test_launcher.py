@@ -35,7 +35,7 @@ def test_unknown_command_is_a_clear_error():
 
 
 def test_every_command_has_a_handler():
-    for name in ("design", "demo", "candidates", "replay"):
+    for name in ("design", "demo", "candidates", "replay", "worker"):
         out = pg(name, "--help")
         assert out.returncode == 0, (name, out.stderr)
         assert "usage: ./pg" in out.stdout

@@ -1,16 +1,19 @@
 """A pg_traj action server as a :class:`pg_bringup.worker_pool.Worker`: goals sent with
 :meth:`LockedActionClient.send_goal_answered`, a job lost when its server's node is replaced or gone
-(:class:`pg_ros.node_watch.NodeWatch`)."""
+(:class:`pg_ros.node_watch.NodeWatch`); and the servers of an action type found on the graph at run time
+(:class:`FoundServers`), on this host or any other of the ROS domain."""
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from typing import Any
 
 from rclpy.node import Node
 
-from pg_ros.action_client import LockedActionClient
+from pg_ros.action_client import AnsweredResult, LockedActionClient
+from pg_ros.action_servers import ActionServer, action_servers
 from pg_ros.node_watch import NodeWatch
 
 GONE_AFTER = 10.0  # s without the action server on the graph before its job counts as lost
@@ -21,14 +24,14 @@ class ActionJob:
 
     def __init__(self, handle, watch: NodeWatch, client: LockedActionClient) -> None:
         self.handle, self.watch, self.client = handle, watch, client
-        self.future = handle.get_result_async()
+        self.answer = AnsweredResult(client, handle)
         self._missing_since: float | None = None
 
     def done(self) -> bool:
-        return self.future.done()
+        return self.answer.done()
 
     def result(self) -> Any:
-        return self.future.result().result
+        return self.answer.result().result
 
     def lost(self) -> bool:
         if self.watch.lost():
@@ -75,3 +78,29 @@ class ActionWorker:
         if handle is None or not handle.accepted:
             return None
         return ActionJob(handle, watch, self.client)
+
+
+class FoundServers:
+    """The servers of ``action_type`` on the graph, each with its client: the graph is looked at at most every
+    ``period`` seconds, and a client is made when a server is first seen and kept (a server that comes back
+    under its name, e.g. restarted, is reached through the same client)."""
+
+    def __init__(self, node: Node, action_type: type, callback_group=None, period: float = 1.0) -> None:
+        self.node, self.action_type, self.callback_group, self.period = node, action_type, callback_group, period
+        self._clients: dict[str, LockedActionClient] = {}
+        self._found: list[ActionServer] = []
+        self._looked_at = -float("inf")
+        self._lock = threading.Lock()
+
+    def current(self) -> list[tuple[ActionServer, LockedActionClient]]:
+        """The servers on the graph at the last look, sorted by action name, with their clients."""
+        with self._lock:
+            if time.monotonic() - self._looked_at >= self.period:
+                self._found = action_servers(self.node, self.action_type)
+                self._looked_at = time.monotonic()
+                for server in self._found:
+                    if server.action not in self._clients:
+                        self._clients[server.action] = LockedActionClient(
+                            self.node, self.action_type, server.action, callback_group=self.callback_group
+                        )
+            return [(server, self._clients[server.action]) for server in self._found]

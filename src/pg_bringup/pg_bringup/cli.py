@@ -60,6 +60,10 @@ def main(argv: list[str] | None = None) -> int:
         from pg_bringup.serve_cli import main as serve_main
 
         return serve_main(rest)
+    if name == "worker":
+        from pg_bringup.worker_cli import main as worker_main
+
+        return worker_main(rest)
     if name == "candidates":
         from pg_bringup.candidates_cli import main as candidates_main
 

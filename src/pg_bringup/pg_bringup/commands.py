@@ -9,6 +9,7 @@ COMMANDS: dict[str, str] = {
     "demo": "design a gripper for the bundled object end to end, including the simulated pick",
     "design": "design a gripper and its insert trajectory for a mesh (see ./pg design --help)",
     "serve": "run the whole node graph in the foreground until SIGINT/SIGTERM, for clients that call it",
+    "worker": "run trajectory/topology workers that any orchestrator on the ROS domain uses (this or another host)",
     "candidates": "rank grasp-configuration candidates for a mesh via the pg_grasp service",
     "replay": "summarize a recorded run (FILE.mcap), republish it to the graph, or recover an unfinished one",
     "simulate": "rerun the physics check (pickup trials, roll and tilt in MuJoCo) on a design record",
@@ -24,7 +25,8 @@ def usage() -> str:
     lines += [
         "",
         "Every command first bootstraps what is missing (.venv, dependencies, colcon build).",
-        "ROS discovery stays on this host; set ROS_DOMAIN_ID to choose the domain (default 0).",
+        "ROS discovery stays on this host unless a command is given --network subnet or --peer HOST;",
+        "set ROS_DOMAIN_ID to choose the domain (default 0).",
         "./pg COMMAND --help shows the options of a command.",
     ]
     return "\n".join(lines)

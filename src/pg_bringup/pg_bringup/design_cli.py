@@ -24,6 +24,7 @@ from tqdm import tqdm
 
 from pg_bringup.graph import graph_nodes
 from pg_bringup.graph_lock import PRIVATE, SERVED, GraphLock, domain_id
+from pg_bringup.network import add_network_arguments, apply_network
 from pg_bringup.object_args import add_object_args, cli_params, request_overrides, spec_from_args
 from pg_bringup.quick import QUICK_OVERRIDES
 from pg_bringup.ros_client import ClientError, RosClient, default_params_file
@@ -33,7 +34,7 @@ from pg_core.errors import ErrorCode, PgError
 from pg_core.params import ParamError
 from pg_core.record import OutputFolderError, check_output_folder
 from pg_msgs.action import DesignGripper
-from pg_ros.action_client import LockedActionClient
+from pg_ros.action_client import AnsweredResult, LockedActionClient
 from pg_ros.convert import parameters_msg
 from pg_ros.node_watch import NodeWatch
 
@@ -52,8 +53,15 @@ def parser(prog: str = "./pg design") -> argparse.ArgumentParser:
         action="store_true",
         help="reduced budgets for a fast look: " + ", ".join(f"{k}={v}" for k, v in QUICK_OVERRIDES.items()),
     )
-    p.add_argument("--workers", type=int, default=2, help="pg_traj worker processes (default 2)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        help="pg_traj worker processes the graph starts (default 2; 0: only the workers already on the graph, "
+        "e.g. from ./pg worker); the orchestrator uses every worker it finds",
+    )
     p.add_argument("--real-robot", action="store_true", help="do not start the simulated UR5")
+    add_network_arguments(p)
     p.add_argument("--timeout", type=float, default=7200.0, help="seconds before giving up (default 2 h)")
     return p
 
@@ -66,9 +74,12 @@ def run_design(args: argparse.Namespace) -> int:
     except (ParamError, PgError, ValueError) as exc:
         print(f"pg design: {exc}", file=sys.stderr)
         return 2
-    if args.workers < 1:
-        print("pg design: --workers must be at least 1", file=sys.stderr)
+    if args.workers < 0:
+        print("pg design: --workers must be 0 or more", file=sys.stderr)
         return 2
+    reach = apply_network(args)
+    if args.network != "localhost" or args.peer:
+        print(f"pg design: {reach}", file=sys.stderr)
     out = (args.out or ROOT / "out" / Path(args.mesh).stem).resolve()
     try:
         check_output_folder(out)
@@ -235,7 +246,7 @@ def send(client: LockedActionClient, goal, timeout: float, orchestrator: NodeWat
             return 4
         if not handle.accepted:
             raise BusyError()
-        result_future = handle.get_result_async()
+        result_future = AnsweredResult(client, handle)
         while not result_future.done():
             if orchestrator is not None and orchestrator.lost():
                 print(

@@ -51,6 +51,7 @@ class RunOutcome:
     physics: dict[str, Any] | None = None  # pg_sim.physics.protocol.PhysicsResult.to_record()
     timing: dict[str, float] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
+    trajectory_jobs: list[dict[str, Any]] = field(default_factory=list)  # rank, worker, host, seconds, outcome
     adjustments: list[dict[str, Any]] = field(default_factory=list)  # parameters the run changed on its own
     history: dict[str, list] = field(default_factory=dict)
     trajectory_csv: Path | None = None
@@ -89,6 +90,7 @@ def build_record(run: RunOutcome) -> tuple[dict[str, Any], dict[str, bytes | Pat
         "parameters": run.params.to_dict(),
         "timing": {**run.timing, "total_s": float(run.timing.get("total_s", sum(run.timing.values())))},
         "counts": run.counts,
+        "trajectory_jobs": run.trajectory_jobs,
         "adjustments": run.adjustments,
         "history": run.history,
         "files": {},

@@ -7,6 +7,7 @@ the same params file, so the two ways of starting the graph cannot drift apart.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 
@@ -49,4 +50,21 @@ def graph_nodes(workers: int = 2, simulated: bool = True, record: bool = True) -
     if record:
         nodes.append(NodeSpec("recorder", "pg_bringup", "recorder_node"))  # a restart writes a new file
     nodes.append(NodeSpec("orchestrator", "pg_bringup", "orchestrator_node"))
+    return nodes
+
+
+def host_label(host: str) -> str:
+    """``host`` as a ROS name token (letters, digits, underscores; not starting with a digit)."""
+    label = re.sub(r"[^A-Za-z0-9_]", "_", host.strip()).strip("_") or "host"
+    return label if not label[0].isdigit() else f"h{label}"
+
+
+def worker_nodes(host: str, traj: int, topopt: int) -> list[NodeSpec]:
+    """The nodes of ``./pg worker`` on ``host``: trajectory workers in ``/traj_<host>_<k>`` and topology
+    servers in ``/topopt_<host>_<k>``, names no other host's workers share."""
+    label = host_label(host)
+    nodes = [NodeSpec("pg_traj", "pg_traj", "traj_node", namespace=f"/traj_{label}_{k}") for k in range(traj)]
+    nodes += [
+        NodeSpec("pg_topopt", "pg_topopt", "topopt_node", namespace=f"/topopt_{label}_{k}") for k in range(topopt)
+    ]
     return nodes

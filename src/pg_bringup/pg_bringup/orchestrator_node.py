@@ -27,10 +27,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from pg_bringup.action_worker import ActionWorker
+from pg_bringup.action_worker import ActionWorker, FoundServers
 from pg_bringup.design_record import RunOutcome, build_record
 from pg_bringup.fallback import first_that_works
-from pg_bringup.graph import traj_namespaces
 from pg_bringup.quick import QUICK_OVERRIDES
 from pg_bringup.report import write_report
 from pg_bringup.verify import verify_design
@@ -44,10 +43,11 @@ from pg_msgs.action import DesignGripper, ExecutePick, OptimizeTopology, Optimiz
 from pg_msgs.srv import GenerateGraspCandidates, LoadScene
 from pg_pick.timing import plan_pick, write_trajectory_csv
 from pg_pick.ur_interface import JOINT_STATES_TOPIC, joint_vectors
-from pg_ros.action_client import LockedActionClient
+from pg_ros.action_client import AnsweredResult, LockedActionClient
 from pg_ros.convert import (
     contacts_from_msgs,
     error_msg,
+    inline_object,
     keyframes_from_msg,
     keyframes_msg,
     mesh_arrays,
@@ -111,10 +111,7 @@ class Orchestrator(Node):
         )
         group = ReentrantCallbackGroup()
         self.grasp = self.create_client(GenerateGraspCandidates, GRASP_SERVICE, callback_group=group)
-        self.trajs = [
-            LockedActionClient(self, OptimizeTrajectory, f"{ns}/pg_traj/optimize_trajectory", callback_group=group)
-            for ns in traj_namespaces(self.workers)
-        ]
+        self.traj_servers = FoundServers(self, OptimizeTrajectory, callback_group=group)  # any host of the domain
         self.topopt = LockedActionClient(self, OptimizeTopology, TOPOPT_ACTION, callback_group=group)
         self.driver = LockedActionClient(self, ExecutePick, DRIVER_ACTION, callback_group=group)
         self.split = self.create_client(Trigger, RECORDER_SPLIT, callback_group=group)
@@ -128,7 +125,9 @@ class Orchestrator(Node):
             JointState, self.resolve_topic_name(JOINT_STATES_TOPIC), lambda _msg: None, 1
         )
         self.server = StageServer(self, DesignGripper, "/design_gripper", self.execute)
-        self.get_logger().info(f"serving /design_gripper with {self.workers} trajectory workers")
+        self.get_logger().info(
+            f"serving /design_gripper; {self.workers} trajectory workers started with it, and any others on the graph"
+        )
 
     # ------------------------------------------------------------ helpers
     def _wait(self, future, ctx: GoalContext, timeout: float | None = None, on_cancel=None, watch=None):
@@ -323,9 +322,8 @@ class Orchestrator(Node):
     def stage_trajectory(self, goal, ctx: GoalContext, run: RunOutcome, cands: list):
         """Hand the ranked candidates to the pg_traj workers (:class:`WorkerPool`): the successes, best first."""
         t = time.monotonic()
-        if not self.trajs[0].wait_for_server(timeout_sec=SERVER_WAIT):
-            raise PgError(ErrorCode.INTERNAL, "no pg_traj worker is running (waited for /traj_0): start the graph")
         last: dict[int, object] = {}
+        spec = inline_object(goal.object, run.params, self.mesh_roots)  # a worker may be on another host
 
         def feedback_for(cand):
             def keep(msg) -> None:
@@ -334,12 +332,19 @@ class Orchestrator(Node):
             return keep
 
         def make_goal(cand):
-            return OptimizeTrajectory.Goal(object=goal.object, candidate=cand, parameters=goal.parameters)
+            return OptimizeTrajectory.Goal(object=spec, candidate=cand, parameters=goal.parameters)
 
-        workers = [
-            ActionWorker(self, client, "pg_traj", ns, make_goal, feedback_for, ctx.should_stop)
-            for client, ns in zip(self.trajs, traj_namespaces(self.workers), strict=True)
-        ]
+        made: dict[str, ActionWorker] = {}
+
+        def workers() -> list[ActionWorker]:
+            """A worker for every pg_traj server on the graph now: one that joins mid-design is used too."""
+            for server, client in self.traj_servers.current():
+                if server.action not in made:
+                    made[server.action] = ActionWorker(
+                        self, client, server.node_name, server.node_namespace, make_goal, feedback_for, ctx.should_stop
+                    )
+            return [made[server.action] for server, _ in self.traj_servers.current()]
+
         pool = WorkerPool(
             workers,
             succeeded=lambda result: result.success,
@@ -371,6 +376,29 @@ class Orchestrator(Node):
         done = outcome.finished
         run.counts["candidates_tried"] = len(done)
         run.counts["trajectory_jobs_lost"] = len(outcome.losses)
+        run.trajectory_jobs = [
+            {
+                "rank": int(cand.rank),
+                "worker": outcome.workers_of[id(cand)],
+                "host": result.host,
+                "seconds": outcome.seconds_of[id(cand)],
+                "success": bool(result.success),
+                "evaluations": int(result.evaluations),
+                "error": result.error.message,
+            }
+            for cand, result in done
+        ]
+        run.trajectory_jobs += [
+            {
+                "rank": int(loss.item.rank),
+                "worker": loss.worker,
+                "host": "",
+                "seconds": None,
+                "success": False,
+                "lost": True,
+            }
+            for loss in outcome.losses
+        ]
         wins = sorted([(c, r) for c, r in done if r.success], key=lambda cr: cr[0].rank)
         if not wins:
             reasons = {r.error.message.split(" (")[0] for _, r in done if r.error.message}
@@ -430,7 +458,9 @@ class Orchestrator(Node):
         handle = self._send(self.topopt, g, ctx, on_feedback)
         if not handle.accepted:
             raise PgError(ErrorCode.INTERNAL, "pg_topopt is busy with another goal")
-        res = self._wait(handle.get_result_async(), ctx, on_cancel=handle.cancel_goal_async, watch=watch).result
+        res = self._wait(
+            AnsweredResult(self.topopt, handle), ctx, on_cancel=handle.cancel_goal_async, watch=watch
+        ).result
         run.timing["topology_s"] = run.timing.get("topology_s", 0.0) + time.monotonic() - t
         run.topology = {
             "grid": [int(n) for n in res.grid_shape],
@@ -524,7 +554,9 @@ class Orchestrator(Node):
         try:
             handle = self._send(self.driver, g, ctx, on_feedback)
             try:
-                res = self._wait(handle.get_result_async(), ctx, on_cancel=handle.cancel_goal_async, watch=watch).result
+                res = self._wait(
+                    AnsweredResult(self.driver, handle), ctx, on_cancel=handle.cancel_goal_async, watch=watch
+                ).result
             except NodeLostError as exc:  # never redone on its own: the arm stopped somewhere mid-pick
                 raise PgError(
                     ErrorCode.NODE_LOST, f"{exc.message} during the pick: check the arm before the next one"

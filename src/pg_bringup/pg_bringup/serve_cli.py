@@ -24,6 +24,7 @@ from pathlib import Path
 
 from pg_bringup.graph import graph_nodes
 from pg_bringup.graph_lock import SERVED, GraphLock, domain_id
+from pg_bringup.network import add_network_arguments, apply_network
 from pg_bringup.ros_client import RosClient, default_params_file
 from pg_bringup.signals import Interrupted, ignored_signals, stop_signals
 from pg_bringup.supervisor import Supervisor, SupervisorError
@@ -39,7 +40,12 @@ READY_WAIT = 90.0  # s: how long the graph may take to serve its entry points
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="./pg serve", description="Run the node graph until SIGINT/SIGTERM/SIGHUP.")
     p.add_argument("--params", type=Path, help="ROS params YAML (default: the workspace's config/params.yaml)")
-    p.add_argument("--workers", type=int, default=2, help="pg_traj worker processes (default 2)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        help="pg_traj worker processes (default 2; 0: only workers of ./pg worker, on this or other hosts)",
+    )
     p.add_argument("--real-robot", action="store_true", help="do not start the simulated UR5")
     p.add_argument("--no-record", action="store_true", help="no recorder (designs then have no run.mcap)")
     p.add_argument("--logs", type=Path, help="folder of the node logs (default: out/serve-logs/<time>/)")
@@ -51,6 +57,7 @@ def parser() -> argparse.ArgumentParser:
         "--mesh-root", type=Path, action="append", default=[], help="a folder mesh files may be read from (repeat)"
     )
     p.add_argument("--quiet", action="store_true", help="node output only in the log files, not on stderr")
+    add_network_arguments(p)
     return p
 
 
@@ -61,9 +68,10 @@ def main(argv: list[str]) -> int:
     except (ParamError, OSError) as exc:
         print(f"pg serve: {exc}", file=sys.stderr)
         return 2
-    if args.workers < 1:
-        print("pg serve: --workers must be at least 1", file=sys.stderr)
+    if args.workers < 0:
+        print("pg serve: --workers must be 0 or more", file=sys.stderr)
         return 2
+    reach = apply_network(args)
     lock = GraphLock(SERVED)
     if not lock.acquire():
         holder = lock.holder()
@@ -73,7 +81,7 @@ def main(argv: list[str]) -> int:
     started: list[Supervisor] = []
     try:
         with stop_signals():
-            return serve(args, started)
+            return serve(args, reach, started)
     except Interrupted as exc:
         print(f"pg serve: {exc.name}: stopping the graph", file=sys.stderr, flush=True)
         return 0
@@ -87,7 +95,7 @@ def main(argv: list[str]) -> int:
             lock.release()
 
 
-def serve(args: argparse.Namespace, started: list[Supervisor]) -> int:
+def serve(args: argparse.Namespace, reach: str, started: list[Supervisor]) -> int:
     """Start the graph, say when it is ready, and wait until a signal or a node that died for good."""
     logs = (args.logs or ROOT / "out" / "serve-logs" / time.strftime("%Y%m%d_%H%M%S")).resolve()
     out_root = (args.out_root or ROOT / "out").resolve()
@@ -128,7 +136,7 @@ def serve(args: argparse.Namespace, started: list[Supervisor]) -> int:
         print(
             f"pg serve: ready on ROS domain {domain_id()} (pid {os.getpid()}): /design_gripper, "
             f"/generate_grasp_candidates; {len(nodes)} nodes, logs in {logs}, records under {out_root}, "
-            f"meshes read from {', '.join(mesh_roots)}",
+            f"meshes read from {', '.join(mesh_roots)}; {reach}",
             flush=True,
         )
         while not failed.wait(0.5):

@@ -5,7 +5,7 @@ import sys
 import types
 from pathlib import Path
 
-from pg_bringup.graph import graph_nodes, traj_namespaces
+from pg_bringup.graph import graph_nodes, host_label, traj_namespaces, worker_nodes
 
 LAUNCH = Path(__file__).resolve().parents[1] / "launch" / "graph.launch.py"
 
@@ -17,6 +17,17 @@ def test_graph_contents():
     assert "sim_ur5" in names and "recorder" in names
     assert "sim_ur5" not in [n.label for n in graph_nodes(simulated=False)]
     assert traj_namespaces(2) == ["/traj_0", "/traj_1"]
+
+
+def test_a_hosts_workers_have_names_of_their_own():
+    assert host_label("cell-pc.local") == "cell_pc_local" and host_label("10.0.0.7") == "h10_0_0_7"
+    nodes = worker_nodes("cell-pc", traj=2, topopt=1)
+    assert [n.label for n in nodes] == [
+        "traj_cell_pc_0/pg_traj",
+        "traj_cell_pc_1/pg_traj",
+        "topopt_cell_pc_0/pg_topopt",
+    ]
+    assert not {n.label for n in nodes} & {n.label for n in graph_nodes(workers=4)}
 
 
 def test_ros_args_carry_params_and_namespace():

@@ -1,5 +1,6 @@
 """The trajectory stage's scheduler on simulated workers and a simulated clock: order, stopping rules,
-failures kept, lost jobs re-queued, a pool whose workers all vanished, cancellation."""
+failures kept, lost jobs re-queued, a pool whose workers all vanished, workers that join and leave while it
+runs, cancellation."""
 
 from __future__ import annotations
 
@@ -160,11 +161,45 @@ def test_workers_that_all_vanished_end_the_pool_with_their_names():
     assert excinfo.value.names == ["a", "b"] and 31.0 < clock.now < 32.0
 
 
-def test_a_busy_worker_is_asked_again():
+def test_a_busy_worker_is_asked_again_after_a_pause():
     clock = Clock()
     a = SimulatedWorker("a", clock, refuses=3)
-    outcome = pool([a], clock).run(items((1.0, True)))
+    outcome = pool([a], clock, refusal_pause=1.0).run(items((1.0, True)))
     assert a.started == [0] and outcome.finished[0][1] == (0, True)
+    assert 3.0 <= clock.now < 4.5  # three refusals, a pause after each, then the 1 s job
+
+
+def test_a_worker_that_joins_while_the_pool_runs_takes_the_next_item():
+    clock = Clock()
+    a, b = SimulatedWorker("a", clock), SimulatedWorker("b", clock)
+
+    def found() -> list[SimulatedWorker]:  # b's server shows up on the graph at t = 2 s
+        return [a, b] if clock.now >= 2.0 else [a]
+
+    queue = items((10.0, False), (1.0, False), (1.0, True))
+    outcome = pool(found, clock, needed=1).run(queue)
+    assert a.started == [0] and b.started == [1, 2]
+    assert outcome.workers_of[id(queue[2])] == "b"
+    assert outcome.seconds_of[id(queue[1])] == pytest.approx(1.0, abs=0.1)
+
+
+def test_a_worker_that_leaves_the_graph_loses_its_item_to_another():
+    clock = Clock()
+    a, b = SimulatedWorker("a", clock, dies_at=1.0), SimulatedWorker("b", clock)
+
+    def found() -> list[SimulatedWorker]:  # a's host drops off the graph: it is no longer listed at all
+        return [b] if a.dead else [a, b]
+
+    outcome = pool(found, clock, needed=2).run(items((5.0, True), (2.0, True)))
+    assert [loss.worker for loss in outcome.losses] == ["a"]
+    assert b.started == [1, 0] and sorted(result for _, result in outcome.finished) == [(0, True), (1, True)]
+
+
+def test_a_pool_that_never_finds_a_worker_says_so():
+    clock = Clock()
+    with pytest.raises(WorkersLost, match="none was ever found") as excinfo:
+        pool(list, clock, lost_after=5.0).run(items((1.0, True)))
+    assert excinfo.value.names == [] and 5.0 < clock.now < 6.0
 
 
 def test_should_stop_cancels_every_running_job():

@@ -5,7 +5,8 @@ and only then registers the future for its sequence number; an executor thread t
 between finds no future and drops it, and the caller waits forever. The same holds for cancel and result
 requests. Here taking data and sending a request hold one lock, as in that fix.
 
-The server side of Fast DDS loses answers too: :meth:`LockedActionClient.send_goal_answered`.
+The server side of Fast DDS loses answers too: :meth:`LockedActionClient.send_goal_answered` for goals,
+:class:`AnsweredResult` for results.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from rclpy.action.client import ClientGoalHandle
 FINISHED = (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_CANCELED, GoalStatus.STATUS_ABORTED)
 
 ANSWER_S = 10.0  # s to wait for the answer to one goal request (normally milliseconds)
+RESULT_AGAIN_S = 3.0  # s after the server lists a goal as finished before its result is asked for again
 TRIES = 3  # goal requests sent before giving up
 POLL_S = 0.01
 
@@ -118,3 +120,43 @@ class LockedActionClient(ActionClient):
         if stamp is not None:
             response.stamp = stamp
         return ClientGoalHandle(self, goal_id, response)
+
+    def server_status(self, goal_id) -> int | None:
+        """The status the server's status topic gave last for goal ``goal_id`` (None: not listed)."""
+        status = self._server_goals.get(bytes(goal_id.uuid))
+        return None if status is None else status.status
+
+
+class AnsweredResult:
+    """The result of one goal, as a future (``done()``, ``result()``), asked for again while the server lists
+    the goal as finished and no answer came.
+
+    A get-result request sent right after the goal reaches a server that may not have matched this client's
+    request writer yet, or its answer a reply reader not matched yet (both happen across hosts, where
+    discovery takes longer): the server then finished the goal and holds its result, and the caller would
+    wait forever. The server keeps results for its result timeout (15 min by default) and answers any
+    later request.
+    """
+
+    def __init__(self, client: LockedActionClient, handle: ClientGoalHandle, again_s: float = RESULT_AGAIN_S):
+        self.client, self.handle, self.again_s = client, handle, again_s
+        self.future = handle.get_result_async()
+        self.asked_again = 0
+        self._finished_since: float | None = None
+
+    def done(self) -> bool:
+        if self.future.done():
+            return True
+        if self.client.server_status(self.handle.goal_id) not in FINISHED:
+            self._finished_since = None
+            return False
+        now = time.monotonic()
+        self._finished_since = self._finished_since if self._finished_since is not None else now
+        if now - self._finished_since > self.again_s:
+            self.future = self.handle.get_result_async()
+            self.asked_again += 1
+            self._finished_since = now
+        return False
+
+    def result(self):
+        return self.future.result()

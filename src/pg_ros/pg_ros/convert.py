@@ -152,6 +152,31 @@ def scene_from_spec(spec: ObjectSpec, params: Params, mesh_roots: Sequence[str] 
     )
 
 
+def inline_object(spec: ObjectSpec, params: Params, mesh_roots: Sequence[str] = (ANYWHERE,)) -> ObjectSpec:
+    """``spec`` with its mesh file read here and carried inline, in metres (contacts scaled to match): what a
+    worker gets, which may run on another host where the file's path means nothing. The mesh is the one
+    :func:`scene_from_spec` builds (validated and repaired the same way, so the worker's scene is this
+    host's). An inline ``spec`` comes back as it is."""
+    if not spec.mesh_path:
+        return spec
+    check_within(spec.mesh_path, mesh_roots, "mesh file", "mesh_roots")
+    sp = params.scene
+    mesh, report = load_mesh(
+        spec.mesh_path, units=spec.units or "auto", min_extent=sp.min_extent, max_extent=sp.max_extent
+    )
+    contacts = [point(p) for p in given_contacts(spec.contacts) * report.scale] if spec.contacts else []
+    return ObjectSpec(
+        mesh=mesh_msg(mesh),
+        units="m",
+        up=spec.up,
+        has_pose=spec.has_pose,
+        pose_in_base=spec.pose_in_base,
+        rest_pose=spec.rest_pose,
+        grasp_down=spec.grasp_down,
+        contacts=contacts,
+    )
+
+
 def given_contacts(points: Sequence[Point]) -> np.ndarray:
     """The (3, 3) array of a hand-given grasp's points; PgError(BAD_CONTACTS) unless three finite points."""
     if len(points) != 3:

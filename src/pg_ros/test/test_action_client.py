@@ -1,9 +1,13 @@
-"""LockedActionClient.send_goal_answered without DDS: a stand-in whose first answers are lost."""
+"""LockedActionClient.send_goal_answered and AnsweredResult without DDS: stand-ins whose first answers are
+lost."""
+
+import time
 
 import pytest
+from action_msgs.msg import GoalStatus
 from rclpy.task import Future
 
-from pg_ros.action_client import LockedActionClient
+from pg_ros.action_client import AnsweredResult, LockedActionClient
 
 
 class _Lossy:
@@ -50,3 +54,54 @@ def test_no_answer_at_all_ends_in_a_timeout_and_a_stop_ends_the_wait():
         client.send_goal_answered("g", answer_s=0.02, tries=2)
     assert client.sent == 2 and client.cancelled == 2
     assert client.send_goal_answered("g", answer_s=5.0, should_stop=lambda: True) is None
+
+
+class _Server:
+    """What AnsweredResult sees of a client: the status the server lists for the goal."""
+
+    def __init__(self) -> None:
+        self.status: int | None = None
+
+    def server_status(self, goal_id) -> int | None:
+        return self.status
+
+
+class _Handle:
+    """A goal handle whose first ``lost`` result requests are never answered."""
+
+    goal_id = None
+
+    def __init__(self, lost: int) -> None:
+        self.lost = lost
+        self.requests: list[Future] = []
+
+    def get_result_async(self) -> Future:
+        self.requests.append(Future())
+        return self.requests[-1]
+
+    def answer(self, value) -> None:
+        if len(self.requests) > self.lost:
+            self.requests[-1].set_result(value)
+
+
+def test_a_result_whose_request_was_lost_is_asked_for_again_once_the_server_lists_it_finished():
+    server, handle = _Server(), _Handle(lost=1)
+    answer = AnsweredResult(server, handle, again_s=0.05)
+    server.status = GoalStatus.STATUS_EXECUTING
+    time.sleep(0.1)
+    assert not answer.done() and len(handle.requests) == 1  # still running: nothing is asked again
+    server.status = GoalStatus.STATUS_SUCCEEDED
+    handle.answer("lost")  # the first request never reached the server: no answer
+    assert not answer.done()
+    time.sleep(0.1)
+    assert not answer.done() and len(handle.requests) == 2 and answer.asked_again == 1
+    handle.answer("the result")
+    assert answer.done() and answer.result() == "the result"
+
+
+def test_an_answered_result_is_asked_for_once():
+    server, handle = _Server(), _Handle(lost=0)
+    answer = AnsweredResult(server, handle, again_s=0.0)
+    server.status = GoalStatus.STATUS_SUCCEEDED
+    handle.answer(7)
+    assert answer.done() and answer.result() == 7 and len(handle.requests) == 1

@@ -1,13 +1,15 @@
 """The ``pg_traj`` node: serves ``OptimizeTrajectory`` (``~/optimize_trajectory``) for one candidate.
 
-Several instances run side by side in their own namespaces (``/traj_0``, ``/traj_1`` …) so that the
-orchestrator tries candidates in parallel, one per core (or per machine on one ROS domain). A busy
-instance rejects new goals. Feedback every 0.5 s; cancel returns the best design so far within a second;
-the skeleton and the swept keyframes are published as markers on ``/pg/markers``.
+Several instances run side by side in their own namespaces (``/traj_0``, ``/traj_1`` … on the design's
+own graph, ``/traj_<host>_0`` … from ``./pg worker`` on any host of the domain) so that the orchestrator,
+which finds them on the graph, tries candidates in parallel. A busy instance rejects new goals; each result
+names the host that ran it (parameter ``host``). Feedback every 0.5 s; cancel returns the best design so
+far within a second; the skeleton and the swept keyframes are published as markers on ``/pg/markers``.
 """
 
 from __future__ import annotations
 
+import socket
 import sys
 from types import SimpleNamespace
 
@@ -41,6 +43,7 @@ class TrajNode(Node):
         super().__init__("pg_traj", **kwargs)
         self.params = declare_params(self, ("scene", "traj"))
         self.mesh_roots = declare_mesh_roots(self)
+        self.host = str(self.declare_parameter("host", socket.gethostname()).value)  # named in every result
         self.robot = default_robot()
         self.markers = self.create_publisher(MarkerArray, MARKERS, 10)
         self._worlds: dict[tuple, object] = {}
@@ -55,6 +58,7 @@ class TrajNode(Node):
         return self._worlds[key]
 
     def execute(self, goal, ctx: GoalContext):
+        self.get_logger().info(f"rank {goal.candidate.rank}: received")  # which worker took which rank, as it does
         params = parameters_from_msg(goal.parameters, self.params)
         scene = scene_from_spec(goal.object, params, self.mesh_roots)
         contacts, normals, _ = contacts_from_msgs(scene, goal.candidate.contacts)
@@ -76,6 +80,7 @@ class TrajNode(Node):
             arm_clearance=float(res.arm_clearance),
             evaluations=int(res.evaluations),
             seconds=float(res.elapsed_s),
+            host=self.host,
         )
         code = res.error_code or (ErrorCode.OK if res.success else ErrorCode.NO_TRAJECTORY)
         result.error = error_msg(code, res.error)

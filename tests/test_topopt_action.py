@@ -1,15 +1,19 @@
-"""The pg_topopt action across two processes: feedback every iteration, cancel within a second with the
-best design so far, invalid goals ended with their reason, and the next goal served after each."""
+"""The pg_topopt action across two processes: feedback every iteration, the files as bytes (and as paths
+when the goal names a folder), cancel within a second with the best design so far, invalid goals ended with
+their reason, and the next goal served after each."""
 
 from __future__ import annotations
 
+import io
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import rosproc
+import trimesh
 
 from pg_core.errors import ErrorCode
 from pg_core.transforms import invert, transform_points, transform_vectors
@@ -85,10 +89,25 @@ def test_design_with_feedback_every_iteration(topopt, tmp_path):
     d = result.design
     assert len(d.mesh.triangles) > 100 and d.mass > 0 and d.voxel_size == pytest.approx(0.004)
     assert Path(d.stl_path).is_file() and Path(d.threemf_path).is_file() and Path(d.pads_stl_path).is_file()
+    for data, path in ((d.stl, d.stl_path), (d.pads_stl, d.pads_stl_path), (d.threemf, d.threemf_path)):
+        assert bytes(data) == Path(path).read_bytes()  # the same files, for a client on another host
     # What the stage cost, on what grid: every voxel it may fill lies in the grid, one solve per iteration.
     grid = [int(n) for n in result.grid_shape]
     assert min(grid) > 2 and 0 < result.active_voxels < np.prod(grid)
     assert result.solves == result.iterations and result.dofs > 0 and 0 < result.solve_seconds < result.seconds
+
+
+def test_a_goal_without_a_folder_gets_the_files_as_bytes_and_leaves_none_behind(topopt):
+    client, _ = topopt
+    before = set(Path(tempfile.gettempdir()).glob("pg_topopt_*"))
+    result, _, _ = run(client, goal())
+    assert result.success, result.error.message
+    d = result.design
+    assert d.stl_path == d.pads_stl_path == d.threemf_path == ""
+    body = trimesh.load(io.BytesIO(bytes(d.stl)), file_type="stl")
+    assert body.is_watertight and body.extents.max() > 20  # millimetres, as the file is
+    assert len(d.pads_stl) > 0 and bytes(d.threemf[:2]) == b"PK"  # a 3MF is a zip
+    assert set(Path(tempfile.gettempdir()).glob("pg_topopt_*")) == before  # its own folder was removed
 
 
 def test_cancel_within_a_second_returns_the_best_so_far(topopt):

@@ -65,7 +65,6 @@ from pg_sim.physics.design import DesignError, load_design
 from pg_sim.physics.protocol import RISE_FRACTION, simulate_design
 
 GRASP_SERVICE = "/generate_grasp_candidates"
-TOPOPT_ACTION = "/pg_topopt/optimize_topology"
 DRIVER_ACTION = "/driver/execute_pick"
 SIM_LOAD_SCENE = "/sim_ur5/load_scene"
 SCENE_WAIT = 120.0  # s for the simulated arm to build the object's twin (a few seconds; more on a busy machine)
@@ -112,7 +111,7 @@ class Orchestrator(Node):
         group = ReentrantCallbackGroup()
         self.grasp = self.create_client(GenerateGraspCandidates, GRASP_SERVICE, callback_group=group)
         self.traj_servers = FoundServers(self, OptimizeTrajectory, callback_group=group)  # any host of the domain
-        self.topopt = LockedActionClient(self, OptimizeTopology, TOPOPT_ACTION, callback_group=group)
+        self.topopt_servers = FoundServers(self, OptimizeTopology, callback_group=group)
         self.driver = LockedActionClient(self, ExecutePick, DRIVER_ACTION, callback_group=group)
         self.split = self.create_client(Trigger, RECORDER_SPLIT, callback_group=group)
         self.load_scene = self.create_client(LoadScene, SIM_LOAD_SCENE, callback_group=group)
@@ -175,6 +174,10 @@ class Orchestrator(Node):
 
     # ------------------------------------------------------------ the run
     def execute(self, goal, ctx: GoalContext):
+        with tempfile.TemporaryDirectory(prefix="pg_design_") as work:  # the stages' files until the record has them
+            return self._execute(goal, ctx, Path(work))
+
+    def _execute(self, goal, ctx: GoalContext, work: Path):
         run = RunOutcome(source=goal.object.mesh_path or "inline")
         t0 = time.monotonic()
         out_dir = Path(goal.output_dir) if goal.output_dir else self.out_root / (Path(run.source).stem or "inline")
@@ -195,14 +198,13 @@ class Orchestrator(Node):
                 self.get_logger().warning(f"the object mesh: {repair}")
             cands = self.candidates_or_lower_floors(goal, ctx, run)
             stage = "trajectory"
-            wins = self.stage_trajectory(goal, ctx, run, cands)
+            spec = inline_object(goal.object, run.params, self.mesh_roots)  # its servers may be on other hosts
+            wins = self.stage_trajectory(goal, ctx, run, cands, spec)
             stages = {"name": "topology"}
 
             def design_of(win):
                 stages["name"] = "topology"
-                design = self._once_more_if_lost(
-                    "running topology", lambda: self.stage_topology(goal, ctx, run, *win, out_dir)
-                )
+                design = self.stage_topology(goal, ctx, run, *win, spec, work)
                 stages["name"] = "verification"
                 self.stage_verification(ctx, run, design)
                 stages["name"] = "physics"
@@ -319,11 +321,11 @@ class Orchestrator(Node):
         ctx.feedback(stage="candidates", progress=1.0, detail=f"{len(resp.candidates)} ranked candidates")
         return list(resp.candidates)
 
-    def stage_trajectory(self, goal, ctx: GoalContext, run: RunOutcome, cands: list):
-        """Hand the ranked candidates to the pg_traj workers (:class:`WorkerPool`): the successes, best first."""
+    def stage_trajectory(self, goal, ctx: GoalContext, run: RunOutcome, cands: list, spec):
+        """Hand the ranked candidates to the pg_traj workers on the graph (:class:`WorkerPool`), the object
+        ``spec`` inline: the successes, best first."""
         t = time.monotonic()
         last: dict[int, object] = {}
-        spec = inline_object(goal.object, run.params, self.mesh_roots)  # a worker may be on another host
 
         def feedback_for(cand):
             def keep(msg) -> None:
@@ -425,21 +427,21 @@ class Orchestrator(Node):
         run.keyframes = keyframes_from_msg(traj.keyframes)
         run.skeleton = skeleton_from_msg(traj.skeleton)
 
-    def stage_topology(self, goal, ctx: GoalContext, run: RunOutcome, cand, traj, out_dir: Path):
-        """One topology run on ``cand`` and its trajectory; the execute loop tries the next successful
+    def stage_topology(self, goal, ctx: GoalContext, run: RunOutcome, cand, traj, spec, work: Path):
+        """One topology run on ``cand`` and its trajectory, on any pg_topopt server of the graph (the graph's own
+        or one of ``./pg worker --topopt``, on any host; the object ``spec`` inline, the files back as bytes,
+        written under ``work``). A server lost while it holds the goal (died, restarted, host gone) costs one
+        more try; a second loss ends the design with NODE_LOST. The execute loop tries the next successful
         trajectory when this one raises TOPOLOGY_FAILED (its seconds add up in ``topology_s``)."""
         t = time.monotonic()
         self._choose(run, cand, traj)
-        run.counts["topology_tried"] = run.counts.get("topology_tried", 0) + 1
-        self._need(self.topopt, "the pg_topopt action", wait=RESTART_WAIT)
-        work = Path(tempfile.mkdtemp(prefix="pg_topopt_"))
         g = OptimizeTopology.Goal(
-            object=goal.object,
+            object=spec,
             candidate=cand,
             keyframes=traj.keyframes,
             skeleton=traj.skeleton,
             voxel_size=0.0,
-            output_dir=str(work),
+            output_dir="",
             parameters=goal.parameters,
         )
         iterations = max(1, run.params.topopt.iterations)
@@ -454,14 +456,37 @@ class Orchestrator(Node):
                 detail=f"iteration {f.iteration}: compliance {f.compliance:.4g}, volume {f.volume_fraction:.3f}",
             )
 
-        watch = NodeWatch(self, "pg_topopt")
-        handle = self._send(self.topopt, g, ctx, on_feedback)
-        if not handle.accepted:
-            raise PgError(ErrorCode.INTERNAL, "pg_topopt is busy with another goal")
-        res = self._wait(
-            AnsweredResult(self.topopt, handle), ctx, on_cancel=handle.cancel_goal_async, watch=watch
-        ).result
-        run.timing["topology_s"] = run.timing.get("topology_s", 0.0) + time.monotonic() - t
+        made: dict[str, ActionWorker] = {}
+
+        def servers() -> list[ActionWorker]:
+            for server, client in self.topopt_servers.current():
+                if server.action not in made:
+                    made[server.action] = ActionWorker(
+                        self, client, server.node_name, server.node_namespace, lambda _: g, lambda _: on_feedback,
+                        ctx.should_stop,
+                    )  # fmt: skip
+            return [made[server.action] for server, _ in self.topopt_servers.current()]
+
+        pool = WorkerPool(
+            servers, succeeded=lambda _: True, needed=1, max_losses=1, lost_after=RESTART_WAIT, what="pg_topopt server"
+        )
+        try:
+            outcome = pool.run([cand], should_stop=ctx.should_stop)
+        except PoolCanceled as exc:
+            raise CanceledError() from exc
+        except WorkersLost as exc:
+            raise PgError(ErrorCode.NODE_LOST, f"topology stage: {exc}") from exc
+        finally:
+            run.timing["topology_s"] = run.timing.get("topology_s", 0.0) + time.monotonic() - t
+        run.counts["topology_tried"] = run.counts.get("topology_tried", 0) + len(outcome.finished) + len(outcome.losses)
+        for loss in outcome.losses:
+            self.get_logger().warning(
+                f"{loss.worker} died or was restarted while it held the request: running topology once more"
+            )
+        if not outcome.finished:
+            lost = ", ".join(loss.worker for loss in outcome.losses)
+            raise PgError(ErrorCode.NODE_LOST, f"topology stage: the goal was lost twice ({lost})")
+        res = outcome.finished[0][1]
         run.topology = {
             "grid": [int(n) for n in res.grid_shape],
             "voxel_m": run.params.topopt.voxel,
@@ -475,15 +500,26 @@ class Orchestrator(Node):
         if not res.success:
             raise PgError(res.error.code or ErrorCode.TOPOLOGY_FAILED, res.error.message)
         d = res.design
+        folder = work / f"topology_rank_{cand.rank}"
+        folder.mkdir(exist_ok=True)
+        paths = {}
+        for key, name, data in (
+            ("stl", "gripper.stl", d.stl),
+            ("pads", "gripper_pads.stl", d.pads_stl),
+            ("threemf", "gripper.3mf", d.threemf),
+        ):
+            if len(data):
+                (folder / name).write_bytes(bytes(data))
+                paths[key] = str(folder / name)
         run.gripper = dict(
             mass_kg=d.mass,
             volume_m3=d.volume,
             voxel_m=d.voxel_size,
             bbox_min=xyz(d.bbox_min),
             bbox_max=xyz(d.bbox_max),
-            stl=d.stl_path,
-            pads=d.pads_stl_path,
-            threemf=d.threemf_path,
+            stl=paths.get("stl", ""),
+            pads=paths.get("pads", ""),
+            threemf=paths.get("threemf", ""),
         )
         return d
 

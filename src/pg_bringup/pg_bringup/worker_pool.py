@@ -53,11 +53,11 @@ class Worker(Protocol):
 class WorkersLost(RuntimeError):  # noqa: N818  (an outcome, named as the others in this module)
     """No worker is left to run the items that wait."""
 
-    def __init__(self, names: Sequence[str], waited: float) -> None:
+    def __init__(self, names: Sequence[str], waited: float, what: str = "trajectory worker") -> None:
         if names:
-            message = f"no trajectory worker available for {waited:.0f} s (lost: {', '.join(names)})"
+            message = f"no {what} available for {waited:.0f} s (lost: {', '.join(names)})"
         else:
-            message = f"no trajectory worker on the graph for {waited:.0f} s (none was ever found)"
+            message = f"no {what} on the graph for {waited:.0f} s (none was ever found)"
         super().__init__(message)
         self.names = list(names)
 
@@ -95,6 +95,7 @@ class WorkerPool:
     max_losses: int = 2  # times one item may be lost before it counts as failed for good
     lost_after: float = 30.0  # s without any available worker before giving up
     refusal_pause: float = 1.0  # s before a worker that refused an item is asked again
+    what: str = "trajectory worker"  # what a worker is, for WorkersLost's message
     poll: float = 0.05  # s between looks at the jobs
     clock: Callable[[], float] = time.monotonic
     sleep: Callable[[float], None] = time.sleep
@@ -138,7 +139,7 @@ class WorkerPool:
                 if queue and not idle and not running:
                     unavailable_since = unavailable_since if unavailable_since is not None else now
                     if now - unavailable_since > self.lost_after:
-                        raise WorkersLost(list(seen), now - unavailable_since)
+                        raise WorkersLost(list(seen), now - unavailable_since, self.what)
                 else:
                     unavailable_since = None
                 for worker in idle:

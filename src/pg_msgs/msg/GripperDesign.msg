@@ -3,6 +3,11 @@ shape_msgs/Mesh mesh
 string stl_path
 string pads_stl_path
 string threemf_path
+# The same files' bytes, for a client on another host (where the paths mean nothing). A goal without an
+# output_dir gets only these: the server's own temporary folder is removed once they are read.
+uint8[] stl
+uint8[] pads_stl
+uint8[] threemf
 # kilograms, cubic metres, metres
 float64 mass
 float64 volume

@@ -1,15 +1,18 @@
 """The ``pg_topopt`` node: serves ``OptimizeTopology`` (``/pg_topopt/optimize_topology``).
 
 Turns the goal into the library's inputs, runs :func:`pg_topopt.pipeline.design_gripper` with feedback
-every SIMP iteration, and answers with a ``GripperDesign`` (mesh inline in the flange frame, metres; STL
-and 3MF paths, millimetres). Cancel ends the optimisation within an iteration and returns the best
+every SIMP iteration, and answers with a ``GripperDesign`` (mesh inline in the flange frame, metres; the STL
+and 3MF files, millimetres, as bytes, and as paths when the goal named an output folder: a client on another
+host cannot read this host's files). Cancel ends the optimisation within an iteration and returns the best
 design so far (its unrefined surface, no files). Invalid goals end at once with the reason.
 """
 
 from __future__ import annotations
 
+import shutil
 import sys
 import tempfile
+from array import array
 from pathlib import Path
 
 import numpy as np
@@ -59,7 +62,21 @@ class TopoptNode(Node):
             raise PgError(ErrorCode.BAD_PARAMETER, "the candidate carries no contact forces (take it from pg_grasp)")
         keyframes = keyframes_from_msg(goal.keyframes)
         skeleton = skeleton_from_msg(goal.skeleton)
-        out_dir = Path(goal.output_dir) if goal.output_dir else Path(tempfile.mkdtemp(prefix="pg_topopt_"))
+        if goal.output_dir:
+            return self._design(
+                goal, ctx, params, scene, contacts, normals, forces, keyframes, skeleton, Path(goal.output_dir)
+            )
+        made_here = Path(tempfile.mkdtemp(prefix="pg_topopt_"))
+        try:
+            result = self._design(goal, ctx, params, scene, contacts, normals, forces, keyframes, skeleton, made_here)
+        finally:
+            shutil.rmtree(made_here, ignore_errors=True)  # made above; the result carries the files' bytes
+        d = result.design
+        d.stl_path = d.pads_stl_path = d.threemf_path = ""
+        return result
+
+    def _design(self, goal, ctx, params, scene, contacts, normals, forces, keyframes, skeleton, out_dir: Path):
+        """The design of ``goal``, its files written in ``out_dir``."""
 
         def progress(iteration: int, compliance: float, volume: float, change: float, elapsed: float) -> None:
             ctx.feedback(
@@ -87,6 +104,10 @@ class TopoptNode(Node):
         design.stl_path = str(res.paths.get("stl", ""))
         design.pads_stl_path = str(res.paths.get("pads_stl", ""))
         design.threemf_path = str(res.paths.get("3mf", ""))
+        for field, key in (("stl", "stl"), ("pads_stl", "pads_stl"), ("threemf", "3mf")):
+            path = res.paths.get(key)
+            if path and Path(path).is_file():
+                setattr(design, field, array("B", Path(path).read_bytes()))
         result.design = design
         result.success = bool(res.mesh is not None and not res.error and not res.stopped)
         code = ErrorCode.OK if result.success else (ErrorCode.CANCELED if res.stopped else ErrorCode.TOPOLOGY_FAILED)

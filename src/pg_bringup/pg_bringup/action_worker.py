@@ -20,11 +20,18 @@ GONE_AFTER = 10.0  # s without the action server on the graph before its job cou
 
 
 class ActionJob:
-    """One goal on one server."""
+    """One goal on one server; lost when its node is replaced or gone, its server has been missing from the
+    graph for ``GONE_AFTER`` s, or no result came within ``answer_within`` s (None: no limit; the goal is then
+    cancelled, in case the server still runs it). :attr:`lost_because` says which."""
 
-    def __init__(self, handle, watch: NodeWatch, client: LockedActionClient) -> None:
+    def __init__(
+        self, handle, watch: NodeWatch, client: LockedActionClient, answer_within: float | None = None
+    ) -> None:
         self.handle, self.watch, self.client = handle, watch, client
         self.answer = AnsweredResult(client, handle)
+        self.deadline = None if answer_within is None else time.monotonic() + answer_within
+        self.answer_within = answer_within
+        self.lost_because = ""
         self._missing_since: float | None = None
 
     def done(self) -> bool:
@@ -34,13 +41,23 @@ class ActionJob:
         return self.answer.result().result
 
     def lost(self) -> bool:
+        if not self.lost_because:
+            self.lost_because = self._why_lost()
+        return bool(self.lost_because)
+
+    def _why_lost(self) -> str:
         if self.watch.lost():
-            return True
+            return f"{self.watch.label} died, was restarted or left the graph"
+        if self.deadline is not None and time.monotonic() > self.deadline:
+            self.cancel()
+            return f"no result within {self.answer_within:g} s"
         if self.client.server_is_ready():
             self._missing_since = None
-            return False
+            return ""
         self._missing_since = self._missing_since or time.monotonic()
-        return time.monotonic() - self._missing_since > GONE_AFTER
+        if time.monotonic() - self._missing_since > GONE_AFTER:
+            return f"its server was missing from the graph for {GONE_AFTER:.0f} s"
+        return ""
 
     def cancel(self) -> None:
         self.handle.cancel_goal_async()
@@ -58,9 +75,11 @@ class ActionWorker:
         make_goal: Callable[[Any], Any],
         feedback_for: Callable[[Any], Callable] | None = None,
         should_stop: Callable[[], bool] | None = None,
+        answer_within: float | None = None,
     ) -> None:
         self.node, self.client, self.node_name, self.namespace = node, client, node_name, namespace
         self.make_goal, self.feedback_for, self.should_stop = make_goal, feedback_for, should_stop
+        self.answer_within = answer_within  # s from a goal to its result before the job counts as lost
         self.name = f"{namespace.rstrip('/')}/{node_name}"
 
     def available(self) -> bool:
@@ -77,7 +96,7 @@ class ActionWorker:
             return None
         if handle is None or not handle.accepted:
             return None
-        return ActionJob(handle, watch, self.client)
+        return ActionJob(handle, watch, self.client, self.answer_within)
 
 
 class FoundServers:

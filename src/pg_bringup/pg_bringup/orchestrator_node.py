@@ -73,6 +73,7 @@ RECORD_TOPIC = "/pg/design_record"
 RECORD_SETTLE = 0.3  # s for the recorder to receive the record before its file is closed
 SERVER_WAIT = 10.0  # s to wait for a stage's server before failing with its name
 RESTART_WAIT = 60.0  # s the same for a server that may be coming back from a restart
+ANSWER_GRACE = 120.0  # s past traj.max_time (a worker's first goal on a new object builds its collision world)
 
 
 class NodeLostError(PgError):
@@ -337,14 +338,17 @@ class Orchestrator(Node):
             return OptimizeTrajectory.Goal(object=spec, candidate=cand, parameters=goal.parameters)
 
         made: dict[str, ActionWorker] = {}
+        budget = run.params.traj.max_time  # a worker stops at its budget; one that gives no answer long after is lost
+        answer_within = max(2.0 * budget, budget + ANSWER_GRACE) if budget > 0 else None
 
         def workers() -> list[ActionWorker]:
             """A worker for every pg_traj server on the graph now: one that joins mid-design is used too."""
             for server, client in self.traj_servers.current():
                 if server.action not in made:
                     made[server.action] = ActionWorker(
-                        self, client, server.node_name, server.node_namespace, make_goal, feedback_for, ctx.should_stop
-                    )
+                        self, client, server.node_name, server.node_namespace, make_goal, feedback_for, ctx.should_stop,
+                        answer_within=answer_within,
+                    )  # fmt: skip
             return [made[server.action] for server, _ in self.traj_servers.current()]
 
         pool = WorkerPool(
@@ -374,7 +378,9 @@ class Orchestrator(Node):
         if outcome.stopped_by_time:
             self.get_logger().info(f"trajectory stage: {run.params.traj.stage_time:g} s spent, going on")
         for loss in outcome.losses:
-            self.get_logger().warning(f"{loss.worker} was lost while on rank {loss.item.rank}; the rank was re-queued")
+            self.get_logger().warning(
+                f"{loss.worker} was lost while on rank {loss.item.rank} ({loss.reason}); the rank was re-queued"
+            )
         done = outcome.finished
         run.counts["candidates_tried"] = len(done)
         run.counts["trajectory_jobs_lost"] = len(outcome.losses)
@@ -398,6 +404,7 @@ class Orchestrator(Node):
                 "seconds": None,
                 "success": False,
                 "lost": True,
+                "error": loss.reason,
             }
             for loss in outcome.losses
         ]

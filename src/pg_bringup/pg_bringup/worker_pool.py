@@ -12,7 +12,8 @@ orchestrator); a job ends with a result, or is lost (its server died or was repl
 - the pool stops once ``needed`` results succeeded, once the items run out, or once ``stage_time`` seconds
   passed with at least one success; jobs still running are then cancelled;
 - every finished result is kept, failures included (their reasons explain a stage that found nothing);
-- the item of a lost job goes back to the front of the queue, for another worker or the restarted one, up
+- the item of a lost job (its worker died, left or gave no answer in time: the job decides) goes back to the
+  front of the queue, for another worker or the restarted one, up
   to ``max_losses`` times per item (a candidate that kills every worker it touches is not retried forever);
 - when no worker has been available for ``lost_after`` seconds while items wait, :class:`WorkersLost` says
   which workers are gone.
@@ -68,10 +69,11 @@ class PoolCanceled(RuntimeError):  # noqa: N818
 
 @dataclass
 class Loss:
-    """A job that never finished: its item and the worker that lost it."""
+    """A job that never finished: its item, the worker that lost it and why (the job's ``lost_because``)."""
 
     item: Any
     worker: str
+    reason: str = ""
 
 
 @dataclass
@@ -170,7 +172,7 @@ class WorkerPool:
                 del running[name]
             elif job.lost():
                 del running[name]
-                outcome.losses.append(Loss(item, name))
+                outcome.losses.append(Loss(item, name, getattr(job, "lost_because", "")))
                 losses[id(item)] = losses.get(id(item), 0) + 1
                 if losses[id(item)] <= self.max_losses:
                     queue.insert(0, item)

@@ -390,6 +390,7 @@ class Orchestrator(Node):
                 "worker": outcome.workers_of[id(cand)],
                 "host": result.host,
                 "seconds": outcome.seconds_of[id(cand)],
+                "worker_seconds": float(result.seconds),
                 "success": bool(result.success),
                 "evaluations": int(result.evaluations),
                 "error": result.error.message,

@@ -535,7 +535,8 @@ def test_the_sim_carries_a_loaded_object_and_the_pick_result_says_how_far_it_ros
     with rig.lock:
         heard = list(rig.object_poses)
     assert len(heard) >= 40, f"{len(heard)} object poses in 5 s"
-    spacing = np.median(np.diff([stamp for stamp, _ in heard[-30:]])) * 1e-9
+    stamps = [stamp for stamp, _ in heard[-30:]]
+    spacing = (stamps[-1] - stamps[0]) / (len(stamps) - 1) * 1e-9  # the rate; single gaps are whole ticks apart
     assert spacing == pytest.approx(1 / 50, rel=0.2), f"poses {spacing:.4f} s of the arm's time apart"
     assert abs(heard[-1][1]) < 0.002, "the cube does not rest on the floor"  # its frame is its bottom centre
     with rig.lock:

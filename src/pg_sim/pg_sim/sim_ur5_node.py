@@ -192,8 +192,11 @@ class SimUR5Node(Node):
                     if twin is None:
                         break
                     twin.follow(self._twin_robot.fk(q), model_time)
-                if model_time - published_at >= 1.0 / OBJECT_POSE_RATE:
-                    published_at = model_time
+                due = published_at + 1.0 / OBJECT_POSE_RATE
+                if model_time >= due:
+                    # On the rate's own schedule, not the tick that reached it (at 125 Hz ticks that would be
+                    # every third tick, 41.7 Hz); one that fell a whole period behind starts again from now.
+                    published_at = due if model_time - due < 1.0 / OBJECT_POSE_RATE else model_time
                     try:
                         self._publish_object(twin, stamp_ns)
                     except Exception:

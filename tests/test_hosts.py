@@ -1,8 +1,9 @@
-"""Trajectory workers on other hosts, the hosts being network namespaces on one bridge (tests/netns.py): a
-design whose only workers are remote succeeds; a host that starts its workers mid-design takes candidates;
-a host that drops off the network mid-design loses its candidate to another host, which finishes it; a host
-on another ROS domain is never used. DDS runs over UDP only with a short lease (tests/data/fastdds_netns.xml),
-so every message crosses the veth "network" and a vanished host leaves the graph within seconds."""
+"""Trajectory workers and a topology server on other hosts, the hosts being network namespaces on one bridge
+(tests/netns.py): a design whose only workers are remote succeeds; a host that starts its workers mid-design
+takes candidates, and its topology server designs the gripper; a host that drops off the network mid-design
+loses its candidate to another host, which finishes it; a host on another ROS domain is never used. DDS runs
+over UDP only with a short lease (tests/data/fastdds_netns.xml), so every message crosses the veth "network"
+and a vanished host leaves the graph within seconds."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from pathlib import Path
 import netns
 import pytest
 import rosproc
+import trimesh
 
 from pg_core.record import read_record
 
@@ -32,9 +34,9 @@ def wait_for(path: Path, text: str, timeout: float, proc=None) -> None:
         time.sleep(0.2)
 
 
-def worker(hosts: netns.Hosts, host: str, tmp: Path, env: dict[str, str]):
-    command = [PG, "worker", "--traj", "1", "--network", "subnet", "--quiet", "--logs", str(tmp / f"{host}.logs")]
-    return hosts.start(host, command, tmp / f"{host}.out", env)
+def worker(hosts: netns.Hosts, host: str, tmp: Path, env: dict[str, str], *extra: str):
+    command = [PG, "worker", "--traj", "1", *extra, "--network", "subnet", "--quiet"]
+    return hosts.start(host, [*command, "--logs", str(tmp / f"{host}.logs")], tmp / f"{host}.out", env)
 
 
 def traj_log(tmp: Path, host: str) -> Path:
@@ -53,11 +55,11 @@ def test_workers_on_other_hosts_serve_join_and_leave_a_design(tmp_path):
         foreign = worker(hosts, "hostc", tmp_path, elsewhere)  # the same subnet, another ROS domain
         wait_for(tmp_path / "hostb.out", "pg worker: ready", 180, first)
         wait_for(tmp_path / "hostc.out", "pg worker: ready", 180, foreign)
-        command = [PG, "design", str(ROOT / "bench/objects/pallet.stl"), "--quick", "--workers", "0"]
+        command = [PG, "design", str(ROOT / "bench/objects/pallet.stl"), "--quick", "--workers", "0", "--no-topopt"]
         command += ["--network", "subnet", "--out", str(out), "--set", "traj.successes=8", *FASTER]
         design = hosts.start("cell", command, tmp_path / "design.out", env)
         wait_for(traj_log(tmp_path, "hostb"), " evaluations, ", 240, design)  # hostb finished a candidate
-        worker(hosts, "hostd", tmp_path, env)  # joins while the trajectory stage runs
+        worker(hosts, "hostd", tmp_path, env, "--topopt", "1")  # joins while the trajectory stage runs
         wait_for(traj_log(tmp_path, "hostd"), "received", 180, design)
         hosts.unplug("hostb")  # drops off the network holding a candidate
         assert design.wait(timeout=600) == 0, (tmp_path / "design.out").read_text()[-4000:]
@@ -76,3 +78,7 @@ def test_workers_on_other_hosts_serve_join_and_leave_a_design(tmp_path):
     assert any(job["rank"] == lost[0]["rank"] and job["host"] == "hostd" for job in done), jobs
     assert record["counts"]["trajectory_jobs_lost"] == 1
     assert "received" not in traj_log(tmp_path, "hostc").read_text()  # another domain: never seen, never asked
+    # The topology ran on hostd (the design's host has no server): its files came back and are in the record.
+    assert "done:" in (tmp_path / "hostd.logs" / "topopt_hostd_0_pg_topopt.log").read_text()
+    assert record["gripper"]["mass_g"] > 0 and trimesh.load(out / "gripper.stl").is_watertight
+    assert (out / "gripper_pads.stl").stat().st_size > 0 and (out / "gripper.3mf").stat().st_size > 0

@@ -123,3 +123,19 @@ class FoundServers:
                             self.node, self.action_type, server.action, callback_group=self.callback_group
                         )
             return [(server, self._clients[server.action]) for server in self._found]
+
+
+class FoundWorkers:
+    """The workers of the servers ``servers`` lists now (a pool's ``workers``): ``make(server, client)`` makes
+    one per server on first sight, so a server that joins mid-run is used and one that left is not asked."""
+
+    def __init__(self, servers: FoundServers, make: Callable[[ActionServer, LockedActionClient], ActionWorker]) -> None:
+        self.servers, self.make = servers, make
+        self._made: dict[str, ActionWorker] = {}
+
+    def __call__(self) -> list[ActionWorker]:
+        current = self.servers.current()
+        for server, client in current:
+            if server.action not in self._made:
+                self._made[server.action] = self.make(server, client)
+        return [self._made[server.action] for server, _ in current]

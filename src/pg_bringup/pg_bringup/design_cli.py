@@ -60,6 +60,11 @@ def parser(prog: str = "./pg design") -> argparse.ArgumentParser:
         help="pg_traj worker processes the graph starts (default 2; 0: only the workers already on the graph, "
         "e.g. from ./pg worker); the orchestrator uses every worker it finds",
     )
+    p.add_argument(
+        "--no-topopt",
+        action="store_true",
+        help="start no topology server: use those of ./pg worker --topopt on the graph (this or another host)",
+    )
     p.add_argument("--real-robot", action="store_true", help="do not start the simulated UR5")
     add_network_arguments(p)
     p.add_argument("--timeout", type=float, default=7200.0, help="seconds before giving up (default 2 h)")
@@ -178,7 +183,7 @@ def start_graph(args: argparse.Namespace, out: Path, started: list[Supervisor]) 
     start-up still stops every process."""
     params_file = args.params or default_params_file()  # --set overrides travel in the goal
     logs = out.parent / (out.name + ".logs")
-    nodes = graph_nodes(workers=args.workers, simulated=not args.real_robot, record=True)
+    nodes = graph_nodes(workers=args.workers, topopt=not args.no_topopt, simulated=not args.real_robot, record=True)
     print(f"starting the node graph ({len(nodes)} processes; logs in {logs})", file=sys.stderr)
     # This graph reads only the user's mesh folder and writes only beside the record (see pg_core.paths).
     extra_args = {

@@ -39,11 +39,13 @@ def traj_namespaces(workers: int) -> list[str]:
     return [f"/traj_{k}" for k in range(workers)]
 
 
-def graph_nodes(workers: int = 2, simulated: bool = True, record: bool = True) -> list[NodeSpec]:
-    """Every node of a design run, in start order."""
+def graph_nodes(workers: int = 2, simulated: bool = True, record: bool = True, topopt: bool = True) -> list[NodeSpec]:
+    """Every node of a design run, in start order; ``workers`` 0 or no ``topopt``: the graph relies on the
+    trajectory workers or topology servers of ``./pg worker`` (on any host of the domain)."""
     nodes = [NodeSpec("pg_grasp", "pg_grasp", "grasp_node")]
     nodes += [NodeSpec("pg_traj", "pg_traj", "traj_node", namespace=ns) for ns in traj_namespaces(workers)]
-    nodes.append(NodeSpec("pg_topopt", "pg_topopt", "topopt_node"))
+    if topopt:
+        nodes.append(NodeSpec("pg_topopt", "pg_topopt", "topopt_node"))
     if simulated:
         nodes.append(NodeSpec("sim_ur5", "pg_sim", "sim_ur5_node"))
     nodes.append(NodeSpec("driver", "pg_pick", "driver_node"))

@@ -27,7 +27,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from pg_bringup.action_worker import ActionWorker, FoundServers
+from pg_bringup.action_worker import ActionWorker, FoundServers, FoundWorkers
 from pg_bringup.design_record import RunOutcome, build_record
 from pg_bringup.fallback import first_that_works
 from pg_bringup.quick import QUICK_OVERRIDES
@@ -337,19 +337,15 @@ class Orchestrator(Node):
         def make_goal(cand):
             return OptimizeTrajectory.Goal(object=spec, candidate=cand, parameters=goal.parameters)
 
-        made: dict[str, ActionWorker] = {}
         budget = run.params.traj.max_time  # a worker stops at its budget; one that gives no answer long after is lost
         answer_within = max(2.0 * budget, budget + ANSWER_GRACE) if budget > 0 else None
-
-        def workers() -> list[ActionWorker]:
-            """A worker for every pg_traj server on the graph now: one that joins mid-design is used too."""
-            for server, client in self.traj_servers.current():
-                if server.action not in made:
-                    made[server.action] = ActionWorker(
-                        self, client, server.node_name, server.node_namespace, make_goal, feedback_for, ctx.should_stop,
-                        answer_within=answer_within,
-                    )  # fmt: skip
-            return [made[server.action] for server, _ in self.traj_servers.current()]
+        workers = FoundWorkers(
+            self.traj_servers,
+            lambda server, client: ActionWorker(
+                self, client, server.node_name, server.node_namespace, make_goal, feedback_for, ctx.should_stop,
+                answer_within=answer_within,
+            ),
+        )  # fmt: skip
 
         pool = WorkerPool(
             workers,
@@ -464,16 +460,13 @@ class Orchestrator(Node):
                 detail=f"iteration {f.iteration}: compliance {f.compliance:.4g}, volume {f.volume_fraction:.3f}",
             )
 
-        made: dict[str, ActionWorker] = {}
-
-        def servers() -> list[ActionWorker]:
-            for server, client in self.topopt_servers.current():
-                if server.action not in made:
-                    made[server.action] = ActionWorker(
-                        self, client, server.node_name, server.node_namespace, lambda _: g, lambda _: on_feedback,
-                        ctx.should_stop,
-                    )  # fmt: skip
-            return [made[server.action] for server, _ in self.topopt_servers.current()]
+        servers = FoundWorkers(
+            self.topopt_servers,
+            lambda server, client: ActionWorker(
+                self, client, server.node_name, server.node_namespace, lambda _: g, lambda _: on_feedback,
+                ctx.should_stop,
+            ),
+        )  # fmt: skip
 
         pool = WorkerPool(
             servers, succeeded=lambda _: True, needed=1, max_losses=1, lost_after=RESTART_WAIT, what="pg_topopt server"

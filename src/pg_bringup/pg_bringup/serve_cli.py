@@ -18,16 +18,15 @@ import argparse
 import json
 import os
 import sys
-import threading
 import time
 from pathlib import Path
 
+from pg_bringup.foreground import run_in_foreground, start_supervised
 from pg_bringup.graph import graph_nodes
 from pg_bringup.graph_lock import SERVED, GraphLock, domain_id
 from pg_bringup.network import add_network_arguments, apply_network
 from pg_bringup.ros_client import RosClient, default_params_file
-from pg_bringup.signals import Interrupted, ignored_signals, stop_signals
-from pg_bringup.supervisor import Supervisor, SupervisorError
+from pg_bringup.supervisor import Supervisor
 from pg_core.params import ParamError, load_params
 from pg_msgs.action import DesignGripper
 from pg_msgs.srv import GenerateGraspCandidates
@@ -45,6 +44,11 @@ def parser() -> argparse.ArgumentParser:
         type=int,
         default=2,
         help="pg_traj worker processes (default 2; 0: only workers of ./pg worker, on this or other hosts)",
+    )
+    p.add_argument(
+        "--no-topopt",
+        action="store_true",
+        help="start no topology server: use those of ./pg worker --topopt on the graph (this or another host)",
     )
     p.add_argument("--real-robot", action="store_true", help="do not start the simulated UR5")
     p.add_argument("--no-record", action="store_true", help="no recorder (designs then have no run.mcap)")
@@ -78,36 +82,23 @@ def main(argv: list[str]) -> int:
         who = holder.describe() if holder is not None else "another process"
         print(f"pg serve: {who} already runs the graph on ROS domain {domain_id()}", file=sys.stderr)
         return 4
-    started: list[Supervisor] = []
-    try:
-        with stop_signals():
-            return serve(args, reach, started)
-    except Interrupted as exc:
-        print(f"pg serve: {exc.name}: stopping the graph", file=sys.stderr, flush=True)
-        return 0
-    except SupervisorError as exc:
-        print(f"pg serve: {exc}", file=sys.stderr)
-        return 4
-    finally:
-        with ignored_signals():
-            for supervisor in started:
-                supervisor.stop()
-            lock.release()
+    return run_in_foreground("pg serve", "the graph", lambda started: serve(args, reach, started), release=lock.release)
 
 
-def serve(args: argparse.Namespace, reach: str, started: list[Supervisor]) -> int:
-    """Start the graph, say when it is ready, and wait until a signal or a node that died for good."""
+def serve(args: argparse.Namespace, reach: str, started: list[Supervisor]) -> int | None:
+    """Start the graph and say when it is ready (None), or the exit code of why it cannot serve."""
     logs = (args.logs or ROOT / "out" / "serve-logs" / time.strftime("%Y%m%d_%H%M%S")).resolve()
     out_root = (args.out_root or ROOT / "out").resolve()
     mesh_roots = [str(root.resolve()) for root in args.mesh_root] or [str(Path.cwd().resolve())]
     output_roots = [str(out_root), *(str(root.resolve()) for root in args.allow_output)]
-    failed = threading.Event()
     with RosClient("pg_serve") as ros:
         design = LockedActionClient(ros.node, DesignGripper, "/design_gripper")
         if design.wait_for_server(timeout_sec=2.0):
             print(f"pg serve: /design_gripper is already served on ROS domain {domain_id()}", file=sys.stderr)
             return 4
-        nodes = graph_nodes(workers=args.workers, simulated=not args.real_robot, record=not args.no_record)
+        nodes = graph_nodes(
+            workers=args.workers, topopt=not args.no_topopt, simulated=not args.real_robot, record=not args.no_record
+        )
         extra_args = {spec.label: ["-p", f"mesh_roots:={json.dumps(mesh_roots)}"] for spec in nodes}
         extra_args["orchestrator"] += [
             "-p",
@@ -119,16 +110,7 @@ def serve(args: argparse.Namespace, reach: str, started: list[Supervisor]) -> in
         ]
         if not args.no_record:
             extra_args["recorder"] += ["-p", f"output:={logs / 'session.mcap'}"]
-        supervisor = Supervisor(
-            nodes,
-            args.params or default_params_file(),
-            log_dir=logs,
-            echo=None if args.quiet else sys.stderr,
-            extra_args=extra_args,
-            on_failure=lambda message: failed.set(),
-        )
-        started.append(supervisor)
-        supervisor.start()
+        start_supervised(started, nodes, args.params or default_params_file(), logs, args.quiet, extra_args)
         grasp = ros.node.create_client(GenerateGraspCandidates, "/generate_grasp_candidates")
         if not (design.wait_for_server(timeout_sec=READY_WAIT) and grasp.wait_for_service(timeout_sec=10.0)):
             print(f"pg serve: the graph did not come up within {READY_WAIT:.0f} s (logs: {logs})", file=sys.stderr)
@@ -139,7 +121,4 @@ def serve(args: argparse.Namespace, reach: str, started: list[Supervisor]) -> in
             f"meshes read from {', '.join(mesh_roots)}; {reach}",
             flush=True,
         )
-        while not failed.wait(0.5):
-            pass
-    print(f"pg serve: {supervisor.failure}: stopping the graph", file=sys.stderr)
-    return 1
+    return None

@@ -18,16 +18,15 @@ import argparse
 import os
 import socket
 import sys
-import threading
 import time
 from pathlib import Path
 
+from pg_bringup.foreground import run_in_foreground, start_supervised
 from pg_bringup.graph import worker_nodes
 from pg_bringup.graph_lock import domain_id
 from pg_bringup.network import add_network_arguments, apply_network
 from pg_bringup.ros_client import RosClient, default_params_file
-from pg_bringup.signals import Interrupted, ignored_signals, stop_signals
-from pg_bringup.supervisor import Supervisor, SupervisorError
+from pg_bringup.supervisor import Supervisor
 from pg_core.params import ParamError, load_params
 from pg_msgs.action import OptimizeTopology, OptimizeTrajectory
 from pg_ros.action_client import LockedActionClient
@@ -59,24 +58,11 @@ def main(argv: list[str]) -> int:
         print(f"pg worker: {exc}", file=sys.stderr)
         return 2
     reach = apply_network(args)
-    started: list[Supervisor] = []
-    try:
-        with stop_signals():
-            return serve_workers(args, reach, started)
-    except Interrupted as exc:
-        print(f"pg worker: {exc.name}: stopping the workers", file=sys.stderr, flush=True)
-        return 0
-    except SupervisorError as exc:
-        print(f"pg worker: {exc}", file=sys.stderr)
-        return 4
-    finally:
-        with ignored_signals():
-            for supervisor in started:
-                supervisor.stop()
+    return run_in_foreground("pg worker", "the workers", lambda started: serve_workers(args, reach, started))
 
 
-def serve_workers(args: argparse.Namespace, reach: str, started: list[Supervisor]) -> int:
-    """Start the workers, say when every one serves, and wait until a signal or a node that died for good."""
+def serve_workers(args: argparse.Namespace, reach: str, started: list[Supervisor]) -> int | None:
+    """Start the workers and say when every one serves (None), or the exit code of why they cannot."""
     root = Path.cwd()
     logs = (args.logs or root / "out" / "worker-logs" / time.strftime("%Y%m%d_%H%M%S")).resolve()
     nodes = worker_nodes(args.host, args.traj, args.topopt)
@@ -85,17 +71,7 @@ def serve_workers(args: argparse.Namespace, reach: str, started: list[Supervisor
     for spec in nodes:
         if spec.name == "pg_traj":
             extra_args[spec.label] += ["-p", f"host:={args.host}"]
-    failed = threading.Event()
-    supervisor = Supervisor(
-        nodes,
-        args.params or default_params_file(),
-        log_dir=logs,
-        echo=None if args.quiet else sys.stderr,
-        extra_args=extra_args,
-        on_failure=lambda message: failed.set(),
-    )
-    started.append(supervisor)
-    supervisor.start()
+    start_supervised(started, nodes, args.params or default_params_file(), logs, args.quiet, extra_args)
     actions = [f"{spec.namespace}/{spec.name}/{ACTIONS[spec.name][1]}" for spec in nodes]
     with RosClient("pg_worker") as ros:
         for spec, action in zip(nodes, actions, strict=True):
@@ -108,7 +84,4 @@ def serve_workers(args: argparse.Namespace, reach: str, started: list[Supervisor
         f"{', '.join(actions)}; {reach}; logs in {logs}",
         flush=True,
     )
-    while not failed.wait(0.5):
-        pass
-    print(f"pg worker: {supervisor.failure}: stopping the workers", file=sys.stderr)
-    return 1
+    return None

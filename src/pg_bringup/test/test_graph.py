@@ -17,6 +17,8 @@ def test_graph_contents():
     assert "sim_ur5" in names and "recorder" in names
     assert "sim_ur5" not in [n.label for n in graph_nodes(simulated=False)]
     assert traj_namespaces(2) == ["/traj_0", "/traj_1"]
+    bare = [n.label for n in graph_nodes(workers=0, topopt=False)]  # relies on ./pg worker's servers
+    assert not [n for n in bare if n.endswith(("pg_traj", "pg_topopt"))] and "orchestrator" in bare
 
 
 def test_a_hosts_workers_have_names_of_their_own():

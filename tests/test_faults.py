@@ -1,6 +1,7 @@
 """Faults during a design: a stage's node SIGKILLed while it serves the run. The supervisor restarts it; the
 orchestrator notices (the node's /rosout endpoint is new or gone), hands a lost trajectory candidate to
-another worker and redoes a lost grasp or topology request once; the design then ends as it would have."""
+another worker and redoes a lost grasp or topology request once; the design then ends as it would have. A
+driver killed during the pick ends the run with NODE_LOST."""
 
 from __future__ import annotations
 
@@ -90,10 +91,11 @@ def designs():
 SLOWER_CANDIDATES = ["--set", "grasp.min_stable=2000", "--set", "grasp.max_draws=2000000"]  # ~10 s, to be hit
 
 
-def test_stage_nodes_killed_mid_design_do_not_end_it(tmp_path, designs):
-    """One design, four faults: pg_grasp during the candidates, /traj_0 and the recorder during the
-    trajectory stage, pg_topopt during topology."""
-    design = Design(tmp_path / "pallet", "--set", "traj.successes=2", *SLOWER_CANDIDATES)
+def test_stage_nodes_killed_mid_design_do_not_end_it_and_a_killed_driver_does(tmp_path, designs):
+    """One design, five faults: pg_grasp during the candidates, /traj_0 and the recorder during the
+    trajectory stage, pg_topopt during topology are redone, and the design is made; the driver killed
+    during the pick then ends the run with NODE_LOST (nothing can redo half a pick)."""
+    design = Design(tmp_path / "pallet", "--execute", "--set", "traj.successes=2", *SLOWER_CANDIDATES)
     designs.append(design)
     design.wait_for("request received", timeout=240, where="pg_grasp")  # the CLI may miss the first feedback
     time.sleep(1.0)
@@ -105,9 +107,13 @@ def test_stage_nodes_killed_mid_design_do_not_end_it(tmp_path, designs):
     design.wait_for("[topology]", timeout=400)
     time.sleep(1.0)
     design.kill_node("topopt_node")
-    assert design.proc.wait(timeout=600) == 0, design.stderr_path.read_text()[-3000:]
+    design.wait_for("[execution]", timeout=400)
+    design.kill_node("driver_node")
+    assert design.proc.wait(timeout=600) == 1, design.stderr_path.read_text()[-3000:]
     record = read_record(tmp_path / "pallet")
-    assert record["success"] is True
+    assert record["error"]["name"] == "NODE_LOST" and "during the pick" in record["error"]["message"]
+    assert record["error"]["stage"] == "execution"
+    assert record["gripper"]["mass_g"] > 0 and all(c["passed"] for c in record["verification"].values())
     assert record["counts"]["trajectory_jobs_lost"] >= 1
     assert record["counts"]["topology_tried"] == 2  # the lost run and the one redone
     orchestrator = design.log("orchestrator")
@@ -139,14 +145,3 @@ def test_a_killed_orchestrator_ends_the_cli_and_keeps_the_earlier_record(tmp_pat
     assert time.monotonic() - killed < 15
     assert "the orchestrator died (or was restarted) during the design" in design.stderr_path.read_text()
     assert (out / "a.txt").read_bytes() == b"the earlier design" and read_record(out)["success"] is False
-
-
-def test_a_driver_killed_during_the_pick_ends_with_node_lost(tmp_path, designs):
-    design = Design(tmp_path / "pallet", "--execute")
-    designs.append(design)
-    design.wait_for("[execution]", timeout=400)
-    design.kill_node("driver_node")
-    assert design.proc.wait(timeout=60) == 1
-    record = read_record(tmp_path / "pallet")
-    assert record["error"]["name"] == "NODE_LOST" and "during the pick" in record["error"]["message"]
-    assert record["error"]["stage"] == "execution"

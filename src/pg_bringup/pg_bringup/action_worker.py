@@ -21,8 +21,8 @@ GONE_AFTER = 10.0  # s without the action server on the graph before its job cou
 
 class ActionJob:
     """One goal on one server; lost when its node is replaced or gone, its server has been missing from the
-    graph for ``GONE_AFTER`` s, or no result came within ``answer_within`` s (None: no limit; the goal is then
-    cancelled, in case the server still runs it). :attr:`lost_because` says which."""
+    graph for ``GONE_AFTER`` s, or no result came within ``answer_within`` s (None: no limit), in which case
+    the goal is also cancelled, in case the server still runs it. :attr:`lost_because` says which."""
 
     def __init__(
         self, handle, watch: NodeWatch, client: LockedActionClient, answer_within: float | None = None
@@ -126,10 +126,11 @@ class FoundServers:
 
 
 class FoundWorkers:
-    """The workers of the servers ``servers`` lists now (a pool's ``workers``): ``make(server, client)`` makes
-    one per server on first sight, so a server that joins mid-run is used and one that left is not asked."""
+    """The workers of the servers ``servers`` lists now (a pool's ``workers``): ``make(client, node_name,
+    namespace)`` (e.g. a partial :class:`ActionWorker`) makes one per server on first sight, so a server that
+    joins mid-run is used and one that left is not asked."""
 
-    def __init__(self, servers: FoundServers, make: Callable[[ActionServer, LockedActionClient], ActionWorker]) -> None:
+    def __init__(self, servers: FoundServers, make: Callable[[LockedActionClient, str, str], ActionWorker]) -> None:
         self.servers, self.make = servers, make
         self._made: dict[str, ActionWorker] = {}
 
@@ -137,5 +138,5 @@ class FoundWorkers:
         current = self.servers.current()
         for server, client in current:
             if server.action not in self._made:
-                self._made[server.action] = self.make(server, client)
+                self._made[server.action] = self.make(client, server.node_name, server.node_namespace)
         return [self._made[server.action] for server, _ in current]

@@ -16,6 +16,7 @@ import shutil
 import sys
 import tempfile
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -341,11 +342,15 @@ class Orchestrator(Node):
         answer_within = max(2.0 * budget, budget + ANSWER_GRACE) if budget > 0 else None
         workers = FoundWorkers(
             self.traj_servers,
-            lambda server, client: ActionWorker(
-                self, client, server.node_name, server.node_namespace, make_goal, feedback_for, ctx.should_stop,
+            partial(
+                ActionWorker,
+                self,
+                make_goal=make_goal,
+                feedback_for=feedback_for,
+                should_stop=ctx.should_stop,
                 answer_within=answer_within,
             ),
-        )  # fmt: skip
+        )
 
         pool = WorkerPool(
             workers,
@@ -462,11 +467,14 @@ class Orchestrator(Node):
 
         servers = FoundWorkers(
             self.topopt_servers,
-            lambda server, client: ActionWorker(
-                self, client, server.node_name, server.node_namespace, lambda _: g, lambda _: on_feedback,
-                ctx.should_stop,
+            partial(
+                ActionWorker,
+                self,
+                make_goal=lambda _: g,
+                feedback_for=lambda _: on_feedback,
+                should_stop=ctx.should_stop,
             ),
-        )  # fmt: skip
+        )
 
         pool = WorkerPool(
             servers, succeeded=lambda _: True, needed=1, max_losses=1, lost_after=RESTART_WAIT, what="pg_topopt server"

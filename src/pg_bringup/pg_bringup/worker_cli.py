@@ -63,8 +63,7 @@ def main(argv: list[str]) -> int:
 
 def serve_workers(args: argparse.Namespace, reach: str, started: list[Supervisor]) -> int | None:
     """Start the workers and say when every one serves (None), or the exit code of why they cannot."""
-    root = Path.cwd()
-    logs = (args.logs or root / "out" / "worker-logs" / time.strftime("%Y%m%d_%H%M%S")).resolve()
+    logs = (args.logs or Path.cwd() / "out" / "worker-logs" / time.strftime("%Y%m%d_%H%M%S")).resolve()
     nodes = worker_nodes(args.host, args.traj, args.topopt)
     # No mesh file is read on a goal's word: the object comes inline (an empty root list refuses every path).
     extra_args = {spec.label: ["-p", 'mesh_roots:=[""]'] for spec in nodes}

@@ -17,7 +17,7 @@ from shape_msgs.msg import Mesh, MeshTriangle
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from pg_core.errors import ErrorCode, PgError
-from pg_core.mesh import load_mesh, up_axis_rotation, validate
+from pg_core.mesh import MeshReport, load_mesh, up_axis_rotation, validate
 from pg_core.params import ParamError, Params, params_from_dict
 from pg_core.paths import ANYWHERE, check_within
 from pg_core.robot import JOINT_NAMES
@@ -114,21 +114,27 @@ def pose_from_matrix_checked(t: np.ndarray) -> Pose:
     return pose_msg(t)
 
 
-def scene_from_spec(spec: ObjectSpec, params: Params, mesh_roots: Sequence[str] = (ANYWHERE,)) -> Scene:
-    """Load/validate the object of ``spec`` and place it: the one way every node turns an ObjectSpec into a
-    Scene. A ``mesh_path`` outside ``mesh_roots`` is refused (PATH_NOT_ALLOWED) before it is opened."""
-    units = spec.units or "auto"
-    sp = params.scene
+def object_mesh(
+    spec: ObjectSpec, params: Params, mesh_roots: Sequence[str] = (ANYWHERE,)
+) -> tuple[trimesh.Trimesh, MeshReport]:
+    """The object's mesh as given (its file's or inline), validated and repaired, in metres, in its own frame
+    (before ``up`` and the placement), with the report of what was done. A ``mesh_path`` outside
+    ``mesh_roots`` is refused (PATH_NOT_ALLOWED) before it is opened."""
+    units, sp = spec.units or "auto", params.scene
     if spec.mesh_path and (spec.mesh.vertices or spec.mesh.triangles):
         raise PgError(ErrorCode.NOT_A_MESH, "give the object either inline (mesh) or as a file (mesh_path), not both")
     if spec.mesh_path:
         check_within(spec.mesh_path, mesh_roots, "mesh file", "mesh_roots")
-        mesh, report = load_mesh(spec.mesh_path, units=units, min_extent=sp.min_extent, max_extent=sp.max_extent)
-        source = spec.mesh_path
-    else:
-        v, f = mesh_arrays(spec.mesh)
-        mesh, report = validate(v, f, units=units, min_extent=sp.min_extent, max_extent=sp.max_extent)
-        source = "inline"
+        return load_mesh(spec.mesh_path, units=units, min_extent=sp.min_extent, max_extent=sp.max_extent)
+    v, f = mesh_arrays(spec.mesh)
+    return validate(v, f, units=units, min_extent=sp.min_extent, max_extent=sp.max_extent)
+
+
+def scene_from_spec(spec: ObjectSpec, params: Params, mesh_roots: Sequence[str] = (ANYWHERE,)) -> Scene:
+    """Load/validate the object of ``spec`` and place it: the one way every node turns an ObjectSpec into a
+    Scene. A ``mesh_path`` outside ``mesh_roots`` is refused (PATH_NOT_ALLOWED) before it is opened."""
+    mesh, report = object_mesh(spec, params, mesh_roots)
+    source = spec.mesh_path or "inline"
     applied = up_axis_rotation(spec.up or "z")  # file frame (in metres) -> object frame
     if not np.allclose(applied, np.eye(4)):
         mesh.apply_transform(applied)
@@ -142,7 +148,7 @@ def scene_from_spec(spec: ObjectSpec, params: Params, mesh_roots: Sequence[str] 
         contacts = transform_points(applied, given_contacts(spec.contacts) * report.scale)
     return make_scene(
         mesh,
-        sp,
+        params.scene,
         pose=pose,
         down=spec.grasp_down,
         units=report.units,
@@ -159,11 +165,7 @@ def inline_object(spec: ObjectSpec, params: Params, mesh_roots: Sequence[str] = 
     host's). An inline ``spec`` comes back as it is."""
     if not spec.mesh_path:
         return spec
-    check_within(spec.mesh_path, mesh_roots, "mesh file", "mesh_roots")
-    sp = params.scene
-    mesh, report = load_mesh(
-        spec.mesh_path, units=spec.units or "auto", min_extent=sp.min_extent, max_extent=sp.max_extent
-    )
+    mesh, report = object_mesh(spec, params, mesh_roots)
     contacts = [point(p) for p in given_contacts(spec.contacts) * report.scale] if spec.contacts else []
     return ObjectSpec(
         mesh=mesh_msg(mesh),

@@ -9,7 +9,7 @@ design so far (its unrefined surface, no files). Invalid goals end at once with 
 
 from __future__ import annotations
 
-import shutil
+import contextlib
 import sys
 import tempfile
 from array import array
@@ -62,21 +62,6 @@ class TopoptNode(Node):
             raise PgError(ErrorCode.BAD_PARAMETER, "the candidate carries no contact forces (take it from pg_grasp)")
         keyframes = keyframes_from_msg(goal.keyframes)
         skeleton = skeleton_from_msg(goal.skeleton)
-        if goal.output_dir:
-            return self._design(
-                goal, ctx, params, scene, contacts, normals, forces, keyframes, skeleton, Path(goal.output_dir)
-            )
-        made_here = Path(tempfile.mkdtemp(prefix="pg_topopt_"))
-        try:
-            result = self._design(goal, ctx, params, scene, contacts, normals, forces, keyframes, skeleton, made_here)
-        finally:
-            shutil.rmtree(made_here, ignore_errors=True)  # made above; the result carries the files' bytes
-        d = result.design
-        d.stl_path = d.pads_stl_path = d.threemf_path = ""
-        return result
-
-    def _design(self, goal, ctx, params, scene, contacts, normals, forces, keyframes, skeleton, out_dir: Path):
-        """The design of ``goal``, its files written in ``out_dir``."""
 
         def progress(iteration: int, compliance: float, volume: float, change: float, elapsed: float) -> None:
             ctx.feedback(
@@ -84,9 +69,13 @@ class TopoptNode(Node):
                 change=float(change), elapsed=float(elapsed),
             )  # fmt: skip
 
-        res = design_gripper(
-            scene, contacts, normals, forces, keyframes, skeleton, params, out_dir, progress, ctx.should_stop
-        )
+        with contextlib.ExitStack() as stack:  # no folder named: a temporary one, gone once its files are read
+            named = Path(goal.output_dir) if goal.output_dir else None
+            out_dir = named or Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="pg_topopt_")))
+            res = design_gripper(
+                scene, contacts, normals, forces, keyframes, skeleton, params, out_dir, progress, ctx.should_stop
+            )
+            files = {key: Path(path).read_bytes() for key, path in res.paths.items() if Path(path).is_file()}
         result = OptimizeTopology.Result(
             iterations=int(res.iterations),
             seconds=float(res.timings.get("total", 0.0)),
@@ -101,13 +90,11 @@ class TopoptNode(Node):
             design.mesh = mesh_msg(res.mesh)
             lo, hi = res.mesh.bounds
             design.bbox_min, design.bbox_max = vector3(lo), vector3(hi)
-        design.stl_path = str(res.paths.get("stl", ""))
-        design.pads_stl_path = str(res.paths.get("pads_stl", ""))
-        design.threemf_path = str(res.paths.get("3mf", ""))
         for field, key in (("stl", "stl"), ("pads_stl", "pads_stl"), ("threemf", "3mf")):
-            path = res.paths.get(key)
-            if path and Path(path).is_file():
-                setattr(design, field, array("B", Path(path).read_bytes()))
+            if key in files:
+                setattr(design, field, array("B", files[key]))
+                if named is not None:  # the paths mean something only where the caller named the folder
+                    setattr(design, f"{field}_path", str(res.paths[key]))
         result.design = design
         result.success = bool(res.mesh is not None and not res.error and not res.stopped)
         code = ErrorCode.OK if result.success else (ErrorCode.CANCELED if res.stopped else ErrorCode.TOPOLOGY_FAILED)
